@@ -1,0 +1,282 @@
+"""The viewpoint-planning problem as a vectorised torch environment (DESIGN.md section 1).
+
+B episodes advance together. An episode is one track of one object: the agent starts at a frame,
+and each move ``a`` (joint units, 4096 per turn) takes it to the frame of the same track whose
+position is nearest to ``p + a``. The state is the naive-Bayes fused belief over the M objects
+(TD3 paper eq. 5), computed in log space so that a zero in one frame's belief cannot produce NaN.
+The reward is TD3 paper eq. 6 (= PPO-DE eq. 9, E-TRPO section IV-C up to the tie rule, see
+:class:`EnvConfig`); the original DQL baseline's margin reward is available too.
+
+An episode stops after ``horizon`` moves (truncation), when its top belief reaches ``threshold``
+(termination, TD3 section 2), or when the policy asks to stop; afterwards its belief is frozen,
+its reward is 0, and it is no longer ``active``. Only active rows of a :class:`Step` are real
+transitions. Episodes are reset explicitly: ``obs = env.reset(mask=done)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+
+from aorbench.tracks import KEY_STRIDE, TrackSet
+
+DISCRETE_MOVES = (-512.0, -256.0, -128.0, -64.0, -32.0, 32.0, 64.0, 128.0, 256.0, 512.0)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """How episodes run. Defaults follow the TD3-VTM paper (section 2, 3.3, 4.2.3)."""
+
+    horizon: int = 12
+    """T: moves per episode (TD3 and PPO-DE: 12; E-TRPO: 10; original DQL: 5)."""
+    threshold: float | None = None
+    """Stop once the top fused belief reaches this (TD3 section 4.2.3 trains with 0.99); None: never."""
+    actions: Literal["continuous", "discrete"] = "continuous"
+    """Continuous moves in [-max_move, max_move], or an index into ``discrete_moves``."""
+    max_move: float = 512.0
+    """Largest continuous move: 512 units = 45 degrees (tanh x 512 in TD3 and PPO-DE)."""
+    discrete_moves: tuple[float, ...] = DISCRETE_MOVES
+    """The 10 moves of the original DQL code: +-{pi/64 .. pi/4}."""
+    boundary: Literal["clip", "wrap"] = "clip"
+    """A target beyond the track: nearest available pose (E-TRPO IV-D) or wrapped around the
+    track's range as the original DQL code does."""
+    reward: Literal["entropy", "margin"] = "entropy"
+    """``entropy``: TD3 eq. 6; ``margin``: original DQL, +scale*(top1-top2) if right, -scale if wrong."""
+    entropy_tie: Literal["zero", "positive"] = "zero"
+    """Reward of a right prediction whose entropy did not change: TD3 eq. 6 and PPO eq. 9 give 0
+    (strict decrease needed); E-TRPO section IV-C gives +1 (H_t <= H_{t-1})."""
+    margin_scale: float = 10.0
+    """Scale of the margin reward (original DQL: 10)."""
+    out_of_range: Literal["clip", "error"] = "clip"
+    """A continuous move outside [-max_move, max_move]: clipped (Gaussian policies sample past the
+    bound), or an error."""
+    belief_floor: float = 1e-30
+    """Frame beliefs are floored here before the log, so an exact zero stays finite."""
+
+    def __post_init__(self) -> None:
+        if self.horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {self.horizon}")
+        if self.threshold is not None and not 0.0 < self.threshold <= 1.0:
+            raise ValueError(f"threshold must lie in (0, 1], got {self.threshold}")
+        if self.max_move <= 0:
+            raise ValueError(f"max_move must be positive, got {self.max_move}")
+        if len(self.discrete_moves) < 1:
+            raise ValueError("discrete_moves must not be empty")
+        if not 0.0 < self.belief_floor < 1e-3:
+            raise ValueError(f"belief_floor must lie in (0, 1e-3), got {self.belief_floor}")
+
+
+@dataclass(frozen=True)
+class Step:
+    """Result of one vectorised step; every field has leading dimension B."""
+
+    obs: torch.Tensor
+    """(B, M) fused belief after the move (frozen for stopped episodes)."""
+    reward: torch.Tensor
+    """(B,) float32; 0 for inactive rows."""
+    terminated: torch.Tensor
+    """(B,) bool: the threshold was reached by this move."""
+    truncated: torch.Tensor
+    """(B,) bool: this move was the horizon-th."""
+    active: torch.Tensor
+    """(B,) bool: the episode was running when the step began (a real transition)."""
+
+    @property
+    def done(self) -> torch.Tensor:
+        return self.terminated | self.truncated
+
+
+def fuse(log_belief: torch.Tensor, log_frame_belief: torch.Tensor) -> torch.Tensor:
+    """Naive-Bayes fusion (TD3 eq. 5): normalised product of beliefs, in log space."""
+    combined = log_belief + log_frame_belief
+    return combined - torch.logsumexp(combined, dim=-1, keepdim=True)
+
+
+def entropy(log_belief: torch.Tensor) -> torch.Tensor:
+    """Shannon entropy (nats) of normalised log beliefs; finite because logs are floored."""
+    return -(log_belief.exp() * log_belief).sum(dim=-1)
+
+
+def entropy_reward(
+    correct: torch.Tensor, entropy_before: torch.Tensor, entropy_after: torch.Tensor, tie: str
+) -> torch.Tensor:
+    """TD3 eq. 6: -1 if wrong; +1 if right and entropy decreased; 0 if right and it rose.
+
+    ``tie`` decides an unchanged entropy: "zero" (TD3, PPO-DE) or "positive" (E-TRPO).
+    """
+    decreased = entropy_after < entropy_before if tie == "zero" else entropy_after <= entropy_before
+    right = torch.where(decreased, 1.0, 0.0)
+    return torch.where(correct, right, -1.0).to(torch.float32)
+
+
+def margin_reward(correct: torch.Tensor, belief: torch.Tensor, scale: float) -> torch.Tensor:
+    """Original DQL reward: scale * (top-1 minus top-2 belief) if right, -scale if wrong."""
+    top2 = belief.topk(2, dim=-1).values
+    return torch.where(correct, scale * (top2[:, 0] - top2[:, 1]), -scale).to(torch.float32)
+
+
+def nearest_frames(tracks: TrackSet, track: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Flat index of the frame of ``track`` whose position is nearest to ``target`` (float64).
+
+    Ties go to the lower position, as ``argmin |p - target|`` over position-sorted frames does.
+    """
+    keys = track.to(torch.float64) * KEY_STRIDE + target
+    upper = torch.searchsorted(tracks.search_keys, keys)
+    first = tracks.track_start[track]
+    last = first + tracks.track_length[track] - 1
+    upper = torch.minimum(torch.maximum(upper, first), last)
+    lower = torch.maximum(upper - 1, first)
+    take_lower = (target - tracks.positions[lower]).abs() <= (tracks.positions[upper] - target).abs()
+    return torch.where(take_lower, lower, upper)
+
+
+class ViewpointPlanningVecEnv:
+    """B parallel viewpoint-planning episodes over one :class:`TrackSet`.
+
+    Declares what a learning method may see: ``observation_dim``, ``action_kind``,
+    ``action_low``/``action_high`` (continuous) or ``n_actions`` (discrete), ``horizon``,
+    ``num_envs``. Everything else (tracks, labels, positions) is there for the evaluator, the
+    baselines and the oracle.
+    """
+
+    def __init__(self, tracks: TrackSet, config: EnvConfig, num_envs: int, seed: int = 0) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.tracks = tracks
+        self.config = config
+        self.num_envs = num_envs
+        self.generator = torch.Generator().manual_seed(seed)
+        self.moves = torch.tensor(config.discrete_moves, dtype=torch.float64)
+        self.track = torch.zeros(num_envs, dtype=torch.int64)
+        self.frame = torch.zeros(num_envs, dtype=torch.int64)
+        self.t = torch.zeros(num_envs, dtype=torch.int64)
+        self.done = torch.ones(num_envs, dtype=torch.bool)
+        self.log_belief = torch.zeros(num_envs, tracks.n_classes)
+        self.entropy = torch.zeros(num_envs)
+        self.reset()
+
+    # What a method may see -------------------------------------------------------------------
+    @property
+    def observation_dim(self) -> int:
+        return self.tracks.n_classes
+
+    @property
+    def action_kind(self) -> str:
+        return self.config.actions
+
+    @property
+    def action_low(self) -> float:
+        return -self.config.max_move
+
+    @property
+    def action_high(self) -> float:
+        return self.config.max_move
+
+    @property
+    def n_actions(self) -> int:
+        return len(self.config.discrete_moves)
+
+    @property
+    def horizon(self) -> int:
+        return self.config.horizon
+
+    # Episode state ---------------------------------------------------------------------------
+    @property
+    def belief(self) -> torch.Tensor:
+        return self.log_belief.exp()
+
+    @property
+    def position(self) -> torch.Tensor:
+        return self.tracks.positions[self.frame]
+
+    @property
+    def label(self) -> torch.Tensor:
+        return self.tracks.track_label[self.track]
+
+    def reset(self, mask: torch.Tensor | None = None, start_frames: torch.Tensor | None = None) -> torch.Tensor:
+        """Start new episodes; return the (B, M) observation of every episode.
+
+        ``mask`` (B,) bool selects the episodes to reset (default: all). ``start_frames`` gives
+        their flat starting frame indices (one per selected episode); by default each starts at
+        a frame drawn uniformly from all frames of the split.
+        """
+        rows = torch.arange(self.num_envs) if mask is None else mask.nonzero().squeeze(1)
+        if rows.numel():
+            if start_frames is None:
+                start_frames = torch.randint(self.tracks.n_frames, (rows.numel(),), generator=self.generator)
+            elif start_frames.shape != rows.shape:
+                raise ValueError(f"start_frames has shape {tuple(start_frames.shape)}, expected {tuple(rows.shape)}")
+            start_frames = start_frames.to(torch.int64)
+            log_belief = fuse(torch.zeros(rows.numel(), self.tracks.n_classes), self.tracks.log_beliefs[start_frames])
+            self.frame[rows] = start_frames
+            self.track[rows] = self.tracks.frame_track[start_frames]
+            self.t[rows] = 0
+            self.log_belief[rows] = log_belief
+            self.entropy[rows] = entropy(log_belief)
+            self.done[rows] = self._confident(log_belief)
+        return self.belief
+
+    def _confident(self, log_belief: torch.Tensor) -> torch.Tensor:
+        if self.config.threshold is None:
+            return torch.zeros(log_belief.shape[0], dtype=torch.bool)
+        return log_belief.max(dim=-1).values >= torch.log(torch.tensor(self.config.threshold))
+
+    def moves_of(self, actions: torch.Tensor) -> torch.Tensor:
+        """Joint moves (B,) float64 of a batch of actions, checked against the action space."""
+        if self.config.actions == "discrete":
+            index = actions.reshape(-1)
+            if index.dtype.is_floating_point or index.dtype == torch.bool:
+                raise ValueError(f"discrete actions must be integer indices, got {index.dtype}")
+            if index.numel() and (index.min() < 0 or index.max() >= self.n_actions):
+                raise ValueError(f"discrete action outside 0..{self.n_actions - 1}")
+            return self.moves[index]
+        move = actions.reshape(-1).to(torch.float64)
+        if torch.isnan(move).any():
+            raise ValueError("continuous action is NaN")
+        limit = self.config.max_move
+        if self.config.out_of_range == "error" and (move.abs() > limit).any():
+            raise ValueError(f"continuous action outside [-{limit:g}, {limit:g}]")
+        return move.clamp(-limit, limit)
+
+    def frames_after(self, move: torch.Tensor) -> torch.Tensor:
+        """Flat index of the frame each episode would see after ``move`` (B,) float64."""
+        target = self.position + move
+        if self.config.boundary == "wrap":
+            low, high = self.tracks.track_min[self.track], self.tracks.track_max[self.track]
+            span = (high - low).clamp_min(1e-9)
+            target = low + torch.remainder(target - low, span)
+        return nearest_frames(self.tracks, self.track, target)
+
+    def step(self, actions: torch.Tensor, stop: torch.Tensor | None = None) -> Step:
+        """Move every running episode by its action; ``stop`` (B,) bool ends episodes instead."""
+        move = self.moves_of(actions)
+        if move.shape[0] != self.num_envs:
+            raise ValueError(f"got {move.shape[0]} actions for {self.num_envs} episodes")
+        if stop is not None:
+            self.done |= stop
+        active = ~self.done
+        frame = self.frames_after(move)
+        log_belief = fuse(self.log_belief, self.tracks.log_beliefs[frame])
+        new_entropy = entropy(log_belief)
+        correct = log_belief.argmax(dim=-1) == self.label
+        if self.config.reward == "entropy":
+            reward = entropy_reward(correct, self.entropy, new_entropy, self.config.entropy_tie)
+        else:
+            reward = margin_reward(correct, log_belief.exp(), self.config.margin_scale)
+
+        self.frame = torch.where(active, frame, self.frame)
+        self.log_belief = torch.where(active[:, None], log_belief, self.log_belief)
+        self.entropy = torch.where(active, new_entropy, self.entropy)
+        self.t = self.t + active
+        truncated = active & (self.t >= self.config.horizon)
+        terminated = active & self._confident(self.log_belief)
+        self.done = self.done | truncated | terminated
+        return Step(
+            obs=self.belief,
+            reward=torch.where(active, reward, 0.0),
+            terminated=terminated,
+            truncated=truncated,
+            active=active,
+        )

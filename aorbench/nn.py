@@ -1,0 +1,52 @@
+"""Network pieces shared by every method: MLPs, soft target updates, the optimiser, threads."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import torch
+from torch import nn
+
+
+def mlp(sizes: Sequence[int], activation: type[nn.Module] = nn.ReLU, output: nn.Module | None = None) -> nn.Sequential:
+    """Fully connected layers ``sizes[0] -> ... -> sizes[-1]``, ``activation`` between them,
+    and an optional ``output`` module after the last layer (e.g. tanh)."""
+    if len(sizes) < 2:
+        raise ValueError(f"an MLP needs at least input and output sizes, got {sizes}")
+    layers: list[nn.Module] = []
+    for index, (fan_in, fan_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+        layers.append(nn.Linear(fan_in, fan_out))
+        if index < len(sizes) - 2:
+            layers.append(activation())
+    if output is not None:
+        layers.append(output)
+    return nn.Sequential(*layers)
+
+
+class Scale(nn.Module):
+    """Multiply by a constant: tanh x 512 maps to moves in [-45, 45] degrees (TD3 4.2.1, PPO 5.1)."""
+
+    def __init__(self, factor: float) -> None:
+        super().__init__()
+        self.factor = factor
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x * self.factor
+
+
+@torch.no_grad()
+def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """theta- <- tau theta + (1 - tau) theta- (TD3 Algorithm 1 lines 18-19), in one fused op."""
+    target_params = list(target.parameters())
+    torch._foreach_lerp_(target_params, list(source.parameters()), tau)
+
+
+def adam(params: Iterable[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
+    """Adam with the fused CPU kernel: a third of a small network's update is the optimiser."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
+def set_threads(n: int = 1) -> None:
+    """One intra-op thread per worker process: two threads per process are 2-5x slower here
+    when another process holds the other core."""
+    torch.set_num_threads(n)

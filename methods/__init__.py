@@ -1,0 +1,51 @@
+"""The learning methods, one module each, and the registry that makes them visible everywhere.
+
+A method module exposes:
+
+- ``Config``: a frozen dataclass whose defaults are the paper's values (each field's docstring
+  cites the section), with ``__post_init__`` range checks;
+- ``VARIANTS: dict[str, dict]``: variant name -> ``Config`` overrides (ablations are variants of
+  one module, never copies); ``DEFAULT_VARIANT`` names the paper's own configuration;
+- ``PROFILE_BUDGETS: dict[str, dict]``: for the ``smoke`` and ``quick`` profiles, the budget
+  overrides (steps, iterations, passes) that shrink a run; ``paper`` uses the defaults. A profile
+  only scales budgets, never semantics;
+- ``training_env(config) -> TrainingEnv``: the environment the method trains on (its horizon,
+  reward tie rule, threshold, action kind, number of parallel episodes);
+- ``train(env, config, seed, record) -> Policy``: trains from ``seed`` alone (every random draw
+  from generators seeded by it) on a :class:`~aorbench.env.ViewpointPlanningVecEnv` (or any env
+  with the same declared interface), logging curves into ``record``
+  (:class:`~aorbench.record.TrainingRecord`).
+
+Adding a method is one module plus one line in :data:`METHOD_MODULES`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from types import ModuleType
+
+from aorbench.env import EnvConfig
+from aorbench.errors import ConfigError
+
+#: name -> module path. The one registration line of a new method goes here.
+METHOD_MODULES: dict[str, str] = {}
+
+
+@dataclass(frozen=True)
+class TrainingEnv:
+    """What a method needs of its training environment."""
+
+    env: EnvConfig
+    num_envs: int = 1
+
+
+def method_names() -> list[str]:
+    return sorted(METHOD_MODULES)
+
+
+def get_method(name: str) -> ModuleType:
+    """The module of method ``name``; a ConfigError lists the known ones."""
+    if name not in METHOD_MODULES:
+        raise ConfigError(f"unknown method {name!r} (choose from {', '.join(method_names()) or 'none registered'})")
+    return importlib.import_module(METHOD_MODULES[name])

@@ -1,0 +1,80 @@
+"""Shared fixtures: an isolated data cache, tiny hand-made data sets, a small synth build."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from aorbench.tracks import TrackSet
+from data.store import BeliefDataset
+
+
+@pytest.fixture(autouse=True, scope="session")
+def isolated_cache(tmp_path_factory):
+    """Builds in tests go to a temporary cache, never the user's data/cache."""
+    cache = tmp_path_factory.mktemp("data-cache")
+    patch = pytest.MonkeyPatch()
+    patch.setenv("AORBENCH_DATA_CACHE", str(cache))
+    yield cache
+    patch.undo()
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+def make_dataset(tracks: list[dict], n_classes: int) -> BeliefDataset:
+    """A data set from hand-written tracks: each dict has positions, beliefs (frames x M), label,
+    and optionally arm and split (default left/test)."""
+    tables, beliefs = [], []
+    for index, track in enumerate(tracks):
+        positions = np.asarray(track["positions"], dtype=float)
+        tables.append(
+            pd.DataFrame(
+                {
+                    "track": index,
+                    "frame": np.arange(len(positions)),
+                    "position": positions,
+                    "label": track["label"],
+                    "arm": track.get("arm", "left"),
+                    "split": track.get("split", "test"),
+                }
+            )
+        )
+        beliefs.append(np.asarray(track["beliefs"], dtype=np.float32).reshape(len(positions), n_classes))
+    return BeliefDataset(pd.concat(tables, ignore_index=True), np.concatenate(beliefs))
+
+
+@pytest.fixture
+def three_class_tracks() -> TrackSet:
+    """Two tracks over 3 objects with hand-chosen beliefs (see the tests for their use)."""
+    dataset = make_dataset(
+        [
+            {
+                "positions": [0, 100, 200, 300],
+                "label": 0,
+                "beliefs": [[0.5, 0.3, 0.2], [0.2, 0.7, 0.1], [0.8, 0.1, 0.1], [0.0, 0.5, 0.5]],
+            },
+            {
+                "positions": [1000, 1050, 1300],
+                "label": 2,
+                "beliefs": [[0.2, 0.3, 0.5], [1 / 3, 1 / 3, 1 / 3], [0.1, 0.1, 0.8]],
+            },
+        ],
+        n_classes=3,
+    )
+    return TrackSet.from_dataset(dataset, "left", "test")
+
+
+SMALL_SYNTH = {"n_objects": 24, "frames_per_track": 60, "frames_per_track_std": 5.0}
+
+
+@pytest.fixture(scope="session")
+def small_synth():
+    """A reduced synth data set (24 objects, 60 frames per track): builds in a few seconds."""
+    from data.registry import load_dataset
+
+    return load_dataset("synth", **SMALL_SYNTH)
