@@ -14,7 +14,11 @@ A method module exposes:
 - ``train(env, config, seed, record) -> Policy``: trains from ``seed`` alone (every random draw
   from generators seeded by it) on a :class:`~aorbench.env.ViewpointPlanningVecEnv` (or any env
   with the same declared interface), logging curves into ``record``
-  (:class:`~aorbench.record.TrainingRecord`).
+  (:class:`~aorbench.record.TrainingRecord`); the returned policy is registered with
+  :func:`~aorbench.policy.register_policy` so runs can store and reload it;
+- ``PAPER``: the paper's short citation, and ``INTERPRETATIONS: dict[str, str]``: for every
+  ``Config`` field where the paper is ambiguous, why the default was chosen (the report's
+  "deviations and interpretations" section is built from these).
 
 Adding a method is one module plus one line in :data:`METHOD_MODULES`.
 """
