@@ -15,6 +15,7 @@ transitions. Episodes are reset explicitly: ``obs = env.reset(mask=done)``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -52,8 +53,11 @@ class EnvConfig:
     out_of_range: Literal["clip", "error"] = "clip"
     """A continuous move outside [-max_move, max_move]: clipped (Gaussian policies sample past the
     bound), or an error."""
-    belief_floor: float = 1e-30
-    """Frame beliefs are floored here before the log, so an exact zero stays finite."""
+    belief_floor: float = 1e-18
+    """Frame beliefs, and the fused belief after each update, are floored here: an exact zero
+    stays finite in log space, and an object ruled out by many views stays recoverable. At 1e-18
+    the fusion's exponentials stay clear of float32's denormal range (exp(-83) at worst), where
+    exp() runs ~50x slower; argmax and the reward are unaffected unless every object is floored."""
 
     def __post_init__(self) -> None:
         if self.horizon < 1:
@@ -88,15 +92,33 @@ class Step:
         return self.terminated | self.truncated
 
 
-def fuse(log_belief: torch.Tensor, log_frame_belief: torch.Tensor) -> torch.Tensor:
-    """Naive-Bayes fusion (TD3 eq. 5): normalised product of beliefs, in log space."""
+#: log of EnvConfig.belief_floor's default; fused log beliefs are floored here too.
+DEFAULT_LOG_FLOOR = math.log(1e-18)
+
+
+def fuse(
+    log_belief: torch.Tensor, log_frame_belief: torch.Tensor, log_floor: float = DEFAULT_LOG_FLOOR
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Naive-Bayes fusion (TD3 eq. 5), normalised product of beliefs in log space.
+
+    Returns the fused log belief and the belief itself (one exp serves both). Both are floored at
+    ``log_floor`` (as frame beliefs are): an object ruled out by many views stays recoverable, and
+    exp() never meets the denormal range, where it is ~50x slower.
+    """
     combined = log_belief + log_frame_belief
-    return combined - torch.logsumexp(combined, dim=-1, keepdim=True)
+    shifted = combined - combined.amax(dim=-1, keepdim=True)
+    unnormalised = shifted.exp()
+    total = unnormalised.sum(dim=-1, keepdim=True)
+    fused_log = (shifted - total.log()).clamp_min_(log_floor)
+    fused = (unnormalised / total).clamp_min_(math.exp(log_floor))
+    return fused_log, fused
 
 
-def entropy(log_belief: torch.Tensor) -> torch.Tensor:
+def entropy(log_belief: torch.Tensor, belief: torch.Tensor | None = None) -> torch.Tensor:
     """Shannon entropy (nats) of normalised log beliefs; finite because logs are floored."""
-    return -(log_belief.exp() * log_belief).sum(dim=-1)
+    if belief is None:
+        belief = log_belief.exp()
+    return -(belief * log_belief).sum(dim=-1)
 
 
 def entropy_reward(
@@ -153,7 +175,9 @@ class ViewpointPlanningVecEnv:
         self.frame = torch.zeros(num_envs, dtype=torch.int64)
         self.t = torch.zeros(num_envs, dtype=torch.int64)
         self.done = torch.ones(num_envs, dtype=torch.bool)
+        self.log_floor = math.log(config.belief_floor)
         self.log_belief = torch.zeros(num_envs, tracks.n_classes)
+        self.belief = torch.zeros(num_envs, tracks.n_classes)
         self.entropy = torch.zeros(num_envs)
         self.reset()
 
@@ -184,10 +208,6 @@ class ViewpointPlanningVecEnv:
 
     # Episode state ---------------------------------------------------------------------------
     @property
-    def belief(self) -> torch.Tensor:
-        return self.log_belief.exp()
-
-    @property
     def position(self) -> torch.Tensor:
         return self.tracks.positions[self.frame]
 
@@ -209,19 +229,23 @@ class ViewpointPlanningVecEnv:
             elif start_frames.shape != rows.shape:
                 raise ValueError(f"start_frames has shape {tuple(start_frames.shape)}, expected {tuple(rows.shape)}")
             start_frames = start_frames.to(torch.int64)
-            log_belief = fuse(torch.zeros(rows.numel(), self.tracks.n_classes), self.tracks.log_beliefs[start_frames])
-            self.frame[rows] = start_frames
-            self.track[rows] = self.tracks.frame_track[start_frames]
-            self.t[rows] = 0
-            self.log_belief[rows] = log_belief
-            self.entropy[rows] = entropy(log_belief)
-            self.done[rows] = self._confident(log_belief)
+            log_belief, belief = fuse(
+                torch.zeros(rows.numel(), self.tracks.n_classes), self.tracks.log_beliefs[start_frames], self.log_floor
+            )
+            # Out of place: observations returned earlier (e.g. a Step's obs) must not change.
+            self.frame = self.frame.index_put((rows,), start_frames)
+            self.track = self.track.index_put((rows,), self.tracks.frame_track[start_frames])
+            self.t = self.t.index_put((rows,), torch.zeros_like(rows))
+            self.log_belief = self.log_belief.index_put((rows,), log_belief)
+            self.belief = self.belief.index_put((rows,), belief)
+            self.entropy = self.entropy.index_put((rows,), entropy(log_belief, belief))
+            self.done = self.done.index_put((rows,), self._confident(belief))
         return self.belief
 
-    def _confident(self, log_belief: torch.Tensor) -> torch.Tensor:
+    def _confident(self, belief: torch.Tensor) -> torch.Tensor:
         if self.config.threshold is None:
-            return torch.zeros(log_belief.shape[0], dtype=torch.bool)
-        return log_belief.max(dim=-1).values >= torch.log(torch.tensor(self.config.threshold))
+            return torch.zeros(belief.shape[0], dtype=torch.bool)
+        return belief.amax(dim=-1) >= self.config.threshold
 
     def moves_of(self, actions: torch.Tensor) -> torch.Tensor:
         """Joint moves (B,) float64 of a batch of actions, checked against the action space."""
@@ -255,23 +279,28 @@ class ViewpointPlanningVecEnv:
         if move.shape[0] != self.num_envs:
             raise ValueError(f"got {move.shape[0]} actions for {self.num_envs} episodes")
         if stop is not None:
-            self.done |= stop
+            self.done = self.done | stop
         active = ~self.done
         frame = self.frames_after(move)
-        log_belief = fuse(self.log_belief, self.tracks.log_beliefs[frame])
-        new_entropy = entropy(log_belief)
+        log_belief, belief = fuse(self.log_belief, self.tracks.log_beliefs[frame], self.log_floor)
+        new_entropy = entropy(log_belief, belief)
         correct = log_belief.argmax(dim=-1) == self.label
         if self.config.reward == "entropy":
             reward = entropy_reward(correct, self.entropy, new_entropy, self.config.entropy_tie)
         else:
-            reward = margin_reward(correct, log_belief.exp(), self.config.margin_scale)
+            reward = margin_reward(correct, belief, self.config.margin_scale)
 
-        self.frame = torch.where(active, frame, self.frame)
-        self.log_belief = torch.where(active[:, None], log_belief, self.log_belief)
-        self.entropy = torch.where(active, new_entropy, self.entropy)
+        if bool(active.all()):  # the common case in training: skip the masked merges
+            self.frame, self.log_belief, self.belief, self.entropy = frame, log_belief, belief, new_entropy
+        else:
+            keep = active[:, None]
+            self.frame = torch.where(active, frame, self.frame)
+            self.log_belief = torch.where(keep, log_belief, self.log_belief)
+            self.belief = torch.where(keep, belief, self.belief)
+            self.entropy = torch.where(active, new_entropy, self.entropy)
         self.t = self.t + active
         truncated = active & (self.t >= self.config.horizon)
-        terminated = active & self._confident(self.log_belief)
+        terminated = active & self._confident(self.belief)
         self.done = self.done | truncated | terminated
         return Step(
             obs=self.belief,

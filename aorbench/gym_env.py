@@ -10,13 +10,16 @@ Both wrap :class:`~aorbench.env.ViewpointPlanningVecEnv`, so they share its sema
 (``gymnasium.make("aorbench:aor/ViewpointPlanning-v0", ...)`` imports the package itself.)
 Observations are the fused belief (float32, M values in [0, 1]); continuous actions are a
 ``Box(-512, 512, (1,))`` move, discrete ones a ``Discrete(10)`` index. ``reset(options={"track":
-i, "frame": j})`` starts at frame number j of the split's i-th track. If the first view already
+i, "frame": j})`` starts at frame number j of the split's i-th track. Keyword arguments: ``dataset``
+(a name or a BeliefDataset), ``dataset_options`` (overrides of the data set's config), ``arm``,
+``split``, ``seed``, ``T`` (the horizon) and any :class:`~aorbench.env.EnvConfig` field
+(``threshold``, ``actions``, ``boundary``, ...). If the first view already
 reaches the threshold, the first step ends the episode with no move and reward 0.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -30,14 +33,19 @@ from aorbench.tracks import TrackSet
 from data.registry import load_dataset
 from data.store import BeliefDataset
 
-ENV_ID = "aor/ViewpointPlanning-v0"
-
 
 def _make_core(
-    dataset: str | BeliefDataset, arm: str, split: str, num_envs: int, seed: int, env_kwargs: dict[str, Any]
+    dataset: str | BeliefDataset,
+    dataset_options: dict[str, Any] | None,
+    arm: str,
+    split: str,
+    num_envs: int,
+    seed: int,
+    env_kwargs: dict[str, Any],
 ) -> ViewpointPlanningVecEnv:
     config = EnvConfig(**env_kwargs)
-    tracks = TrackSet.from_dataset(load_dataset(dataset), arm, split, belief_floor=config.belief_floor)
+    source = load_dataset(dataset, **(dataset_options or {}))
+    tracks = TrackSet.from_dataset(source, arm, split, belief_floor=config.belief_floor)
     return ViewpointPlanningVecEnv(tracks, config, num_envs=num_envs, seed=seed)
 
 
@@ -66,12 +74,19 @@ def _start_frame(tracks: TrackSet, options: dict[str, Any]) -> int:
 class ViewpointPlanningEnv(gymnasium.Env):
     """One viewpoint-planning episode at a time (see the module docstring)."""
 
-    metadata = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
 
     def __init__(
-        self, dataset: str | BeliefDataset = "synth", arm: str = "left", split: str = "train", seed: int = 0, **env_kwargs
+        self,
+        dataset: str | BeliefDataset = "synth",
+        arm: str = "left",
+        split: str = "train",
+        seed: int = 0,
+        dataset_options: dict[str, Any] | None = None,
+        **env_kwargs,
     ) -> None:
-        self.core = _make_core(dataset, arm, split, 1, seed, {"horizon": env_kwargs.pop("T", 12), **env_kwargs})
+        horizon = env_kwargs.pop("T", 12)
+        self.core = _make_core(dataset, dataset_options, arm, split, 1, seed, {"horizon": horizon, **env_kwargs})
         self.observation_space, self.action_space = _spaces(self.core)
 
     def _info(self) -> dict[str, Any]:
@@ -107,7 +122,7 @@ class ViewpointPlanningEnv(gymnasium.Env):
 class ViewpointPlanningVectorEnv(VectorEnv):
     """``num_envs`` episodes as one Gymnasium VectorEnv, resetting finished ones on the next step."""
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(
         self,
@@ -116,9 +131,11 @@ class ViewpointPlanningVectorEnv(VectorEnv):
         arm: str = "left",
         split: str = "train",
         seed: int = 0,
+        dataset_options: dict[str, Any] | None = None,
         **env_kwargs,
     ) -> None:
-        self.core = _make_core(dataset, arm, split, num_envs, seed, {"horizon": env_kwargs.pop("T", 12), **env_kwargs})
+        horizon = env_kwargs.pop("T", 12)
+        self.core = _make_core(dataset, dataset_options, arm, split, num_envs, seed, {"horizon": horizon, **env_kwargs})
         self.num_envs = num_envs
         self.single_observation_space, self.single_action_space = _spaces(self.core)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, num_envs)
@@ -144,13 +161,3 @@ class ViewpointPlanningVectorEnv(VectorEnv):
         truncated = step.truncated & ~resetting
         self._needs_reset = (terminated | truncated).clone()
         return obs.numpy(), reward.numpy(), terminated.numpy(), truncated.numpy(), {}
-
-
-def register() -> None:
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(
-            id=ENV_ID,
-            entry_point="aorbench.gym_env:ViewpointPlanningEnv",
-            vector_entry_point="aorbench.gym_env:ViewpointPlanningVectorEnv",
-            max_episode_steps=None,
-        )

@@ -66,7 +66,7 @@ class TrackSet:
         return self.positions[self.track_start + self.track_length - 1]
 
     @classmethod
-    def from_dataset(cls, dataset: BeliefDataset, arm: str, split: str, belief_floor: float = 1e-30) -> TrackSet:
+    def from_dataset(cls, dataset: BeliefDataset, arm: str, split: str, belief_floor: float = 1e-18) -> TrackSet:
         """Select one arm and split; ``belief_floor`` bounds log(0) (see EnvConfig.belief_floor)."""
         rows = dataset.rows(arm, split)
         frames = dataset.frames.iloc[rows]

@@ -40,7 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     dataset = load_dataset(args.dataset, germs_dir=args.germs_dir)
     tracks = TrackSet.from_dataset(dataset, args.arm, "test")
     config = EvalConfig(horizon=args.horizon, max_starts=args.max_starts)
-    columns = {name: evaluate(make(), tracks, config).table.set_index("k")["accuracy"] for name, make in BASELINES.items()}
+    columns = {
+        name: evaluate(make(), tracks, config).table.set_index("k")["accuracy"] for name, make in BASELINES.items()
+    }
     table = pd.DataFrame(columns)
     print(f"accuracy after k moves on {dataset.name} ({args.arm} arm, test split, {len(tracks.positions)} frames)")
     print(table.to_string(float_format=lambda v: f"{v:.3f}"))

@@ -209,7 +209,9 @@ def load(path: Path) -> BeliefDataset:
     stored_hash = manifest.get("hash")
     dataset = BeliefDataset(frames, beliefs, {k: v for k, v in manifest.items() if k != "hash"}, folder=path)
     if dataset.hash != stored_hash:
-        raise DataError(f"data set at {path} is corrupt: content hash {dataset.hash[:12]} != manifest {str(stored_hash)[:12]}")
+        raise DataError(
+            f"data set at {path} is corrupt: content hash {dataset.hash[:12]} != manifest {str(stored_hash)[:12]}"
+        )
     dataset.manifest.update(manifest)
     return dataset
 

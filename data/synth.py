@@ -131,7 +131,8 @@ def generate_features(config: SynthConfig) -> tuple[pd.DataFrame, np.ndarray]:
                 start = rng.uniform(0, 2 * math.pi)
                 theta = start + (positions - positions[0]) * 2 * math.pi / UNITS_PER_TURN
                 discriminability = 1.0 / (1.0 + np.exp(-(gate(theta)[:, 0] * math.sqrt(2) - gate_shift) / 0.15))
-                x = groups[obj // config.group_size](theta) + config.object_strength * discriminability[:, None] * own(theta)
+                specific = config.object_strength * discriminability[:, None] * own(theta)
+                x = groups[obj // config.group_size](theta) + specific
                 x += config.track_noise * rng.standard_normal(config.feature_dim)
                 x += config.frame_noise * rng.standard_normal(x.shape)
                 features.append(x.astype(np.float32))

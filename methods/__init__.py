@@ -33,7 +33,9 @@ from aorbench.env import EnvConfig
 from aorbench.errors import ConfigError
 
 #: name -> module path. The one registration line of a new method goes here.
-METHOD_MODULES: dict[str, str] = {}
+METHOD_MODULES: dict[str, str] = {
+    "ppo_de": "methods.ppo_de",
+}
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ def log(values):
 
 
 def test_fusion_is_normalised_product():
-    fused = fuse(log([[0.5, 0.3, 0.2]]), log([[0.2, 0.7, 0.1]])).exp()
+    fused = fuse(log([[0.5, 0.3, 0.2]]), log([[0.2, 0.7, 0.1]]))[1]
     expected = torch.tensor([0.10, 0.21, 0.02]) / 0.33
     assert torch.allclose(fused, expected[None], atol=1e-6)
 
@@ -26,16 +26,17 @@ def test_fusion_with_a_zero_in_one_frame_stays_finite(three_class_tracks: TrackS
     # object keeps a tiny but finite probability (the floor), so it can be recovered later.
     zero_frame = three_class_tracks.log_beliefs[3:4]
     assert torch.isfinite(zero_frame).all()
-    fused = fuse(log([[0.5, 0.3, 0.2]]), zero_frame)
-    assert torch.isfinite(fused).all()
-    assert fused.exp()[0, 0] < 1e-20
-    assert torch.allclose(fused.exp()[0, 1:], torch.tensor([0.6, 0.4]), atol=1e-6)
-    assert math.isclose(float(entropy(fused)), -(0.6 * math.log(0.6) + 0.4 * math.log(0.4)), rel_tol=1e-5)
+    fused_log, fused = fuse(log([[0.5, 0.3, 0.2]]), zero_frame)
+    assert torch.isfinite(fused_log).all()
+    assert 0 < fused[0, 0] < 1e-17
+    assert torch.allclose(fused[0, 1:], torch.tensor([0.6, 0.4]), atol=1e-6)
+    assert torch.allclose(fused_log.exp(), fused)
+    assert math.isclose(float(entropy(fused_log)), -(0.6 * math.log(0.6) + 0.4 * math.log(0.4)), rel_tol=1e-5)
 
 
 def test_entropy_hand_values():
     assert math.isclose(float(entropy(log([[1 / 3, 1 / 3, 1 / 3]]))), math.log(3), rel_tol=1e-6)
-    assert math.isclose(float(entropy(log([[0.5, 0.5, 1e-30]]))), math.log(2), rel_tol=1e-6)
+    assert math.isclose(float(entropy(log([[0.5, 0.5, 1e-18]]))), math.log(2), rel_tol=1e-6)
 
 
 def test_entropy_reward_both_tie_rules():
@@ -151,7 +152,7 @@ def test_discrete_moves(three_class_tracks):
     env.reset(start_frames=torch.tensor([0]))
     env.step(torch.tensor([7]))  # +128 -> position 128 -> nearest 100
     assert float(env.position[0]) == 100
-    with pytest.raises(ValueError, match="outside 0..9"):
+    with pytest.raises(ValueError, match=r"outside 0\.\.9"):
         env.step(torch.tensor([10]))
     with pytest.raises(ValueError, match="integer"):
         env.step(torch.tensor([1.0]))

@@ -1,0 +1,78 @@
+"""The evaluator: per-k tables, determinism, and the baseline orderings on synth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from aorbench.evaluate import EvalConfig, evaluate
+from aorbench.tracks import TrackSet
+from baselines import Oracle, RandomContinuous, RandomDiscrete, Sequential, SingleView
+
+
+@pytest.fixture(scope="module")
+def test_tracks(small_synth):
+    return TrackSet.from_dataset(small_synth, "left", "test")
+
+
+def test_table_shape_and_k0_is_single_view(test_tracks):
+    result = evaluate(RandomContinuous(), test_tracks, EvalConfig(horizon=5))
+    table = result.table
+    assert table["k"].tolist() == list(range(6))
+    assert (table["n_starts"] == test_tracks.n_frames).all()
+    single = evaluate(SingleView(), test_tracks, EvalConfig(horizon=5)).table
+    assert table["accuracy"][0] == single["accuracy"][0]
+    assert single["accuracy"].nunique() == 1 and single["entropy"].nunique() == 1  # frozen belief
+
+
+def test_k0_accuracy_is_the_classifier_accuracy(small_synth, test_tracks):
+    result = evaluate(SingleView(), test_tracks, EvalConfig(horizon=1))
+    rows = small_synth.rows("left", "test")
+    expected = (small_synth.beliefs[rows].argmax(1) == small_synth.frames["label"].to_numpy()[rows]).mean()
+    assert result.table["accuracy"][0] == pytest.approx(expected)
+
+
+def test_deterministic_and_seeded(test_tracks):
+    config = EvalConfig(horizon=4, max_starts=300, seed=3, batch_size=128)
+    first, second = evaluate(RandomContinuous(), test_tracks, config), evaluate(RandomContinuous(), test_tracks, config)
+    np.testing.assert_array_equal(first.correct, second.correct)
+    np.testing.assert_array_equal(first.start_frames, second.start_frames)
+    other = evaluate(RandomContinuous(), test_tracks, EvalConfig(horizon=4, max_starts=300, seed=4))
+    assert not np.array_equal(first.start_frames, other.start_frames)
+
+
+def test_batching_does_not_change_results(test_tracks):
+    small = evaluate(Sequential(), test_tracks, EvalConfig(horizon=3, batch_size=97))
+    large = evaluate(Sequential(), test_tracks, EvalConfig(horizon=3))
+    np.testing.assert_array_equal(small.correct, large.correct)
+
+
+def test_sequential_moves_to_the_next_frame(three_class_tracks):
+    from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
+
+    env = ViewpointPlanningVecEnv(three_class_tracks, EnvConfig(), num_envs=2)
+    obs = env.reset(start_frames=torch.tensor([0, 5]))
+    policy = Sequential()
+    positions = []
+    for _ in range(4):
+        env.step(policy.act(obs, env, torch.Generator()))
+        positions.append(env.position.tolist())
+    assert positions == [[100, 1300], [200, 1300], [300, 1300], [300, 1300]]
+
+
+def test_orderings_at_T(test_tracks):
+    """single view <= sequential < random < oracle at k = T (the foundation's acceptance check)."""
+    config = EvalConfig(horizon=12)
+    final = {
+        name: evaluate(policy, test_tracks, config).table["accuracy"].iloc[-1]
+        for name, policy in {
+            "single": SingleView(),
+            "sequential": Sequential(),
+            "random": RandomContinuous(),
+            "random_discrete": RandomDiscrete(),
+            "oracle": Oracle(n_candidates=17),
+        }.items()
+    }
+    assert final["single"] <= final["sequential"] < final["random"] < final["oracle"]
+    assert final["random_discrete"] < final["oracle"]
