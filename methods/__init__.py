@@ -35,6 +35,7 @@ from aorbench.errors import ConfigError
 #: name -> module path. The one registration line of a new method goes here.
 METHOD_MODULES: dict[str, str] = {
     "ppo_de": "methods.ppo_de",
+    "sb3": "methods.sb3_peers",
 }
 
 
