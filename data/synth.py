@@ -15,7 +15,7 @@ space of ``feature_dim`` dimensions:
 
 A track turns the object through ``sweep_degrees`` from a random start at an uneven speed, with
 joint positions in GERMS units (4096 per turn). A softmax classifier (:mod:`data.classifier`)
-trained on the train tracks only turns features into the belief table.
+trained on the train tracks only turns features into the belief table (train tracks cross-fitted).
 """
 
 from __future__ import annotations
@@ -156,9 +156,11 @@ def build(config: SynthConfig) -> BeliefDataset:
     """Generate features, train the classifier on the train tracks, return the belief data set."""
     frames, features = generate_features(config)
     split = frames["split"].to_numpy()
-    beliefs, curve = train_classifier(
+    beliefs, classifier_record = train_classifier(
         features,
         frames["label"].to_numpy(),
+        frames["track"].to_numpy(),
+        frames["label"].to_numpy() * len(ARMS) + (frames["arm"].to_numpy() == ARMS[1]),
         split == "train",
         split == "val",
         config.n_objects,
@@ -170,5 +172,10 @@ def build(config: SynthConfig) -> BeliefDataset:
         name: float((predicted[split == name] == frames["label"].to_numpy()[split == name]).mean())
         for name in ("train", "val", "test")
     }
-    manifest = {"classifier_curve": curve, "single_view_accuracy": accuracy, "n_classes": config.n_objects}
+    manifest = {
+        "classifier_curve": classifier_record["curve"],
+        "classifier_folds": classifier_record["folds"],
+        "single_view_accuracy": accuracy,
+        "n_classes": config.n_objects,
+    }
     return BeliefDataset(frames, beliefs, manifest)

@@ -56,10 +56,16 @@ def test_nearby_views_correlated_far_views_not():
     assert abs(correlation(100)) < 0.2  # ~120 degrees apart
 
 
-def test_classifier_is_miscalibrated_like_a_real_one(small_synth):
+def test_beliefs_are_overconfident_and_train_tracks_cross_fitted(small_synth):
     accuracy = small_synth.manifest["single_view_accuracy"]
-    assert accuracy["train"] > accuracy["test"] + 0.1
-    assert 0.2 < accuracy["test"] < 0.8
+    assert 0.25 < accuracy["test"] < 0.75
+    # Cross-fitted train beliefs are about as right as test ones (not memorised: ~0.8).
+    assert abs(accuracy["train"] - accuracy["test"]) < 0.1
+    assert len(small_synth.manifest["classifier_folds"]) == 3
+    # Test beliefs are miscalibrated the way a real classifier's are: more confident than right.
+    rows = small_synth.rows("left", "test")
+    confidence = small_synth.beliefs[rows].max(axis=1).mean()
+    assert confidence > accuracy["test"] + 0.05
 
 
 def test_bad_config_values():
