@@ -1,0 +1,206 @@
+"""Every trainable thing the harness knows, behind the method module contract of :mod:`methods`.
+
+Learning methods come from :data:`methods.METHOD_MODULES`. The baselines of :mod:`baselines`
+join them as pseudo-methods: a ``Config`` (empty, or the baseline's own parameters), one variant
+``default``, no budgets, and a ``train`` that returns the baseline at once. Studies, the grid and
+the report therefore treat "random" exactly like "td3_vtm".
+
+Workers import a method by the module path the driver resolved (:attr:`MethodEntry.module`), so a
+method registered at run time in the driver (a test, a user's script) also reaches worker
+processes and Ray workers.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import methods
+from aorbench.errors import ConfigError
+from aorbench.policy import Policy
+from aorbench.record import TrainingRecord
+
+log = logging.getLogger(__name__)
+
+BASELINE_VARIANT = "default"
+
+
+@dataclass(frozen=True)
+class MethodEntry:
+    """One method as the harness sees it (a learning method module or a baseline)."""
+
+    name: str
+    module: str
+    """Importable module path (``methods.td3_vtm``; ``benchmarks.catalog`` for baselines)."""
+    config_cls: type
+    variants: dict[str, dict[str, Any]]
+    default_variant: str
+    profile_budgets: dict[str, dict[str, Any]]
+    train: Callable[..., Policy]
+    """``train(env, config, seed, record) -> Policy``; baselines ignore ``env`` (None)."""
+    training_env: Callable[[Any], Any] | None
+    """``training_env(config) -> methods.TrainingEnv``; None for baselines (nothing to train)."""
+    paper: str
+    interpretations: dict[str, str] = field(default_factory=dict)
+    training_budget: Callable[[Any], float] | None = None
+    """Optional ``training_budget(config)``: training work in units proportional to its time
+    (e.g. environment steps); the harness orders runs and extrapolates timings with it."""
+    baseline: bool = False
+    cheats: bool = False
+    """Marked everywhere it is shown (the oracle peeks at the true label)."""
+
+    def check_variant(self, variant: str) -> None:
+        if variant not in self.variants:
+            raise ConfigError(f"method {self.name} has no variant {variant!r} (choose from {', '.join(self.variants)})")
+
+
+# Baselines as pseudo-methods -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class NoParameters:
+    """A baseline without parameters."""
+
+
+@dataclass(frozen=True)
+class SequentialConfig:
+    """The sequential baseline (TD3 4.3.1.2, E-TRPO V-C)."""
+
+    direction: int = 1
+    """+1: always to the next frame up in position; -1: down."""
+
+    def __post_init__(self) -> None:
+        if self.direction not in (-1, 1):
+            raise ValueError(f"direction must be +1 or -1, got {self.direction}")
+
+
+@dataclass(frozen=True)
+class OracleConfig:
+    """The cheating oracle (an upper bound of greedy one-step planning)."""
+
+    n_candidates: int = 65
+    """Candidate moves evenly spaced over [-512, 512]."""
+
+    def __post_init__(self) -> None:
+        if self.n_candidates < 2:
+            raise ValueError(f"n_candidates must be >= 2, got {self.n_candidates}")
+
+
+def _baseline(
+    name: str, make: Callable[[Any], Policy], config_cls: type, paper: str, cheats: bool = False
+) -> MethodEntry:
+    def train(env: Any, config: Any, seed: int, record: TrainingRecord) -> Policy:
+        return make(config)
+
+    return MethodEntry(
+        name=name,
+        module=__name__,
+        config_cls=config_cls,
+        variants={BASELINE_VARIANT: {}},
+        default_variant=BASELINE_VARIANT,
+        profile_budgets={},
+        train=train,
+        training_env=None,
+        paper=paper,
+        baseline=True,
+        cheats=cheats,
+    )
+
+
+def _baselines() -> dict[str, MethodEntry]:
+    import baselines
+
+    entries = [
+        _baseline(
+            "single_view", lambda c: baselines.SingleView(), NoParameters, "no move: recognition from the first view"
+        ),
+        _baseline(
+            "random",
+            lambda c: baselines.RandomContinuous(),
+            NoParameters,
+            "uniform move in [-45, 45] degrees (TD3 4.3.1.2, E-TRPO V-C)",
+        ),
+        _baseline(
+            "random_discrete",
+            lambda c: baselines.RandomDiscrete(),
+            NoParameters,
+            "uniform over the 10 discrete moves (DQL code)",
+        ),
+        _baseline(
+            "sequential",
+            lambda c: baselines.Sequential(direction=c.direction),
+            SequentialConfig,
+            "next adjacent frame in one direction (TD3 4.3.1.2, E-TRPO V-C)",
+        ),
+        _baseline(
+            "oracle",
+            lambda c: baselines.Oracle(n_candidates=c.n_candidates),
+            OracleConfig,
+            "CHEATS: greedy one-step lookahead on the true label (an upper bound)",
+            cheats=True,
+        ),
+    ]
+    return {entry.name: entry for entry in entries}
+
+
+BASELINE_NAMES = ("single_view", "random", "random_discrete", "sequential", "oracle")
+
+
+def _from_module(name: str, module_path: str) -> MethodEntry:
+    try:
+        module = importlib.import_module(module_path)
+    except ImportError as error:
+        raise ConfigError(f"method {name}: cannot import {module_path} ({error})") from None
+    missing = [
+        attribute
+        for attribute in ("Config", "VARIANTS", "DEFAULT_VARIANT", "PROFILE_BUDGETS", "training_env", "train", "PAPER")
+        if not hasattr(module, attribute)
+    ]
+    if missing:
+        raise ConfigError(f"method {name} ({module_path}) lacks {', '.join(missing)} of the method contract")
+    return MethodEntry(
+        name=name,
+        module=module_path,
+        config_cls=module.Config,
+        variants=dict(module.VARIANTS),
+        default_variant=module.DEFAULT_VARIANT,
+        profile_budgets=dict(module.PROFILE_BUDGETS),
+        train=module.train,
+        training_env=module.training_env,
+        paper=module.PAPER,
+        interpretations=dict(getattr(module, "INTERPRETATIONS", {})),
+        training_budget=getattr(module, "training_budget", None),
+    )
+
+
+def method_names() -> list[str]:
+    """Baselines first (in their fixed order), then registered learning methods, sorted."""
+    return [*BASELINE_NAMES, *sorted(name for name in methods.METHOD_MODULES if name not in BASELINE_NAMES)]
+
+
+def is_available(name: str) -> bool:
+    return name in BASELINE_NAMES or name in methods.METHOD_MODULES
+
+
+def get_entry(name: str, module: str | None = None) -> MethodEntry:
+    """The entry of method ``name``: a baseline, a registered method, or (in a worker) the module
+    path the driver resolved. Unknown names raise a ConfigError listing the known ones."""
+    if name in BASELINE_NAMES:
+        return _baselines()[name]
+    if module is None:
+        if name not in methods.METHOD_MODULES:
+            raise ConfigError(f"unknown method {name!r} (choose from {', '.join(method_names())})")
+        module = methods.METHOD_MODULES[name]
+    return _from_module(name, module)
+
+
+def import_policy_types() -> None:
+    """Import the baselines and every registered method so their policy kinds can be loaded."""
+    import baselines  # noqa: F401  (registers the baseline policy kinds)
+
+    for name, module_path in methods.METHOD_MODULES.items():
+        try:
+            importlib.import_module(module_path)
+        except ImportError as error:
+            log.warning("method %s (%s) does not import: %s", name, module_path, error)

@@ -1,0 +1,310 @@
+"""Training and evaluating runs: the worker function and the executors that call it.
+
+:func:`execute_run` trains one :class:`~benchmarks.grid.RunSpec` and evaluates it, seeding every
+generator from the run key, and returns a :class:`RunResult` (tables, policy bytes, provenance).
+Workers never write results: the driver does (:func:`benchmarks.results.write_run`), so the Ray
+executor needs no file system shared with its workers.
+
+- :class:`LocalExecutor`: a process pool (``spawn``), one torch thread per worker, since two
+  threads per process are 2-5x slower when another process holds the other core; with one worker
+  it runs in the driver process.
+- :class:`RayExecutor`: Ray tasks of one CPU each (optional extra ``ray``); the data set is put
+  in Ray's object store once, so workers need neither the data cache nor the GERMS folder. The
+  workers must import this project (same commit): on a cluster, install it on every node.
+
+Both yield results as runs finish, in any order; a run that raises is yielded as a
+:class:`RunFailure` and the others go on.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import multiprocessing
+import os
+import platform
+import random
+import subprocess
+import threading
+import time
+import traceback
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+
+from aorbench.config import config_from_dict
+from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
+from aorbench.errors import AorError
+from aorbench.evaluate import EvalConfig, evaluate
+from aorbench.nn import set_threads
+from aorbench.record import TrainingRecord
+from aorbench.tracks import TrackSet
+from benchmarks.catalog import get_entry
+from benchmarks.grid import DatasetRef, RunSpec
+from benchmarks.results import RunKey, policy_bytes
+from data.store import BeliefDataset
+
+PACKAGES = ("torch", "numpy", "pandas", "scipy", "gymnasium", "aorbench")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a worker sends back: everything :func:`benchmarks.results.write_run` needs."""
+
+    key: RunKey
+    evaluation: pd.DataFrame
+    curves: pd.DataFrame
+    policy: bytes
+    provenance: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class RunFailure:
+    """A run that raised: its key, the one-line error and the traceback."""
+
+    key: RunKey
+    error: str
+    traceback: str
+
+
+def git_commit() -> dict[str, Any]:
+    """The commit of the code the driver runs and whether the work tree has changes."""
+    repo = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=30
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=30,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": commit, "dirty": bool(status.strip())}
+
+
+def _versions() -> dict[str, str | None]:
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for package in PACKAGES:
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    return versions
+
+
+def _machine() -> dict[str, Any]:
+    return {
+        "node": platform.node(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
+# Worker side ---------------------------------------------------------------------------------------
+_DATASETS: dict[str, BeliefDataset] = {}
+"""The data set this worker process loaded, by content hash (one at a time)."""
+_TRACKS: dict[tuple[str, str, str, float], TrackSet] = {}
+
+
+def _dataset(ref: DatasetRef, given: BeliefDataset | None) -> BeliefDataset:
+    if given is not None:
+        dataset = given
+    elif ref.hash in _DATASETS:
+        dataset = _DATASETS[ref.hash]
+    else:
+        from data.registry import load_dataset
+
+        dataset = load_dataset(ref.name, germs_dir=ref.germs_dir, **dict(ref.options))
+        _DATASETS.clear()
+        _DATASETS[dataset.hash] = dataset
+    if dataset.hash != ref.hash:
+        raise AorError(f"worker loaded data set {ref.name} with hash {dataset.hash[:8]}, the grid has {ref.hash[:8]}")
+    return dataset
+
+
+def _tracks(dataset: BeliefDataset, arm: str, split: str, belief_floor: float) -> TrackSet:
+    key = (dataset.hash, arm, split, belief_floor)
+    if key not in _TRACKS:
+        if len(_TRACKS) > 8:
+            _TRACKS.clear()
+        _TRACKS[key] = TrackSet.from_dataset(dataset, arm, split, belief_floor=belief_floor)
+    return _TRACKS[key]
+
+
+def seed_everything(seed: int) -> None:
+    """Seed the global generators too, for code that (wrongly) draws from them."""
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def execute_run(
+    spec: RunSpec, dataset_ref: DatasetRef, code: dict[str, Any], dataset: BeliefDataset | None = None
+) -> RunResult:
+    """Train and evaluate one run, deterministically from its key; nothing is written."""
+    set_threads(1)
+    key = spec.key
+    dataset = _dataset(dataset_ref, dataset)
+    entry = get_entry(key.method, spec.module)
+    config = config_from_dict(entry.config_cls, spec.method_config)
+    seed_everything(key.seed)
+    record = TrainingRecord(show_progress=False)
+    started = time.perf_counter()
+    env = None
+    if entry.training_env is not None:
+        training = entry.training_env(config)
+        tracks = _tracks(dataset, key.arm, "train", training.env.belief_floor)
+        env = ViewpointPlanningVecEnv(tracks, training.env, num_envs=training.num_envs, seed=key.seed)
+    policy = entry.train(env, config, key.seed, record)
+    record.close()
+    train_time = time.perf_counter() - started
+    started = time.perf_counter()
+    eval_config = config_from_dict(EvalConfig, spec.eval_config)
+    evaluation = evaluate(policy, _tracks(dataset, key.arm, "test", EnvConfig().belief_floor), eval_config).table
+    eval_time = time.perf_counter() - started
+    provenance = {
+        "code": code,
+        "packages": _versions(),
+        "dataset": {"name": dataset_ref.name, "hash": dataset.hash},
+        "machine": _machine(),
+        "wall_time_s": {"train": train_time, "eval": eval_time},
+        "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    return RunResult(key, evaluation, record.frame(), policy_bytes(policy), provenance)
+
+
+def _guarded(spec: RunSpec, dataset_ref: DatasetRef, code: dict[str, Any], dataset: BeliefDataset | None = None):
+    try:
+        return execute_run(spec, dataset_ref, code, dataset)
+    except Exception as error:  # a failing run is reported; the rest of the grid goes on
+        return RunFailure(spec.key, f"{type(error).__name__}: {error}".splitlines()[0], traceback.format_exc())
+
+
+def _init_worker(driver_pid: int | None = None) -> None:
+    """One torch thread; and in a pool worker, exit when the driver is gone (a SIGKILLed driver
+    cannot shut its pool down, and an orphaned worker would wait for work forever)."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    set_threads(1)
+    if driver_pid is not None:
+        threading.Thread(target=_exit_with_driver, args=(driver_pid,), daemon=True).start()
+
+
+def _exit_with_driver(driver_pid: int) -> None:
+    while os.getppid() == driver_pid:
+        time.sleep(1.0)
+    os._exit(1)
+
+
+# Executors -------------------------------------------------------------------------------------------
+class LocalExecutor:
+    """A process pool of ``workers`` processes (in the driver process when ``workers == 1``)."""
+
+    name = "local"
+
+    def __init__(self, workers: int) -> None:
+        if workers < 1:
+            raise AorError(f"--workers must be >= 1, got {workers}")
+        self.workers = workers
+
+    def run(
+        self, specs: Sequence[RunSpec], dataset_ref: DatasetRef, dataset: BeliefDataset, code: dict[str, Any]
+    ) -> Iterator[RunResult | RunFailure]:
+        if self.workers == 1 or len(specs) <= 1:
+            _init_worker()
+            _DATASETS[dataset.hash] = dataset
+            for spec in specs:
+                yield _guarded(spec, dataset_ref, code)
+            return
+        context = multiprocessing.get_context("spawn")
+        pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=min(self.workers, len(specs)),
+            mp_context=context,
+            initializer=_init_worker,
+            initargs=(os.getpid(),),
+        )
+        try:
+            futures = [pool.submit(_guarded, spec, dataset_ref, code) for spec in specs]
+            for future in concurrent.futures.as_completed(futures):
+                yield future.result()
+        except BaseException:
+            # Interrupted (Ctrl-C) or abandoned: drop the queued runs instead of finishing them.
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
+
+
+class RayExecutor:
+    """Ray tasks of one CPU each; ``address`` None starts a local instance of ``workers`` CPUs."""
+
+    name = "ray"
+
+    def __init__(self, workers: int | None, address: str | None) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise AorError("--executor ray needs Ray: pip install 'aorbench[ray]'") from None
+        self.ray = ray
+        self.workers = workers
+        self.address = address
+
+    def run(
+        self, specs: Sequence[RunSpec], dataset_ref: DatasetRef, dataset: BeliefDataset, code: dict[str, Any]
+    ) -> Iterator[RunResult | RunFailure]:
+        ray = self.ray
+        started_here = not ray.is_initialized()
+        if started_here:
+            options: dict[str, Any] = {
+                "include_dashboard": False,
+                "logging_level": "ERROR",
+                "log_to_driver": False,
+                "runtime_env": {"env_vars": {"OMP_NUM_THREADS": "1"}},
+            }
+            if self.address:
+                options["address"] = self.address
+            elif self.workers:
+                options["num_cpus"] = self.workers
+            ray.init(**options)
+        try:
+            remote = ray.remote(num_cpus=1, max_retries=0)(_guarded)
+            dataset_handle = ray.put(dataset)
+            spec_of = {remote.remote(spec, dataset_ref, code, dataset_handle): spec for spec in specs}
+            pending = list(spec_of)
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                try:
+                    yield ray.get(ready[0])
+                except Exception as error:  # the task's process died (e.g. out of memory)
+                    message = f"ray task lost: {error}".splitlines()[0]
+                    yield RunFailure(spec_of[ready[0]].key, message, traceback.format_exc())
+        finally:
+            if started_here:
+                ray.shutdown()
+
+
+def make_executor(name: str, workers: int | None, address: str | None) -> LocalExecutor | RayExecutor:
+    if name == "local":
+        if address:
+            raise AorError("--address applies to --executor ray only")
+        return LocalExecutor(workers or default_workers())
+    if name == "ray":
+        return RayExecutor(workers, address)
+    raise AorError(f"unknown executor {name!r} (choose from local, ray)")
+
+
+def default_workers() -> int:
+    """One worker per CPU this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1

@@ -1,0 +1,247 @@
+"""The grid: selected studies x profile x arms x seeds, resolved into validated runs.
+
+A :class:`RunSpec` carries everything a worker needs to train and evaluate one run from its key
+alone: the method's module path, its fully resolved config (variant, then profile budgets, then
+the user's ``--set`` overrides, every value type- and range-checked), the training environment
+and the evaluation protocol. Each run appears once even if several studies use it.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from aorbench.config import config_to_dict, replace_checked
+from aorbench.errors import ConfigError
+from benchmarks import catalog
+from benchmarks.profiles import ARMS, Profile
+from benchmarks.results import RunKey
+from benchmarks.studies import ResolvedEntry, Study, StudyUnavailable, resolve
+
+DATA_PREFIX = "data"
+"""``--set data.FIELD=VALUE`` overrides a field of the data set's build config."""
+
+_BUDGET_FIELD = re.compile(r"steps|iterations|episodes|epochs|updates|passes|samples|sequences")
+
+
+@dataclass(frozen=True)
+class DatasetRef:
+    """The data set of a grid: its name, content hash, and how a worker loads it."""
+
+    name: str
+    hash: str
+    germs_dir: str | None = None
+    options: tuple[tuple[str, Any], ...] = ()
+    """``--set data.*`` overrides of the build config, as sorted pairs."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run, resolved: what the worker trains and how it is evaluated."""
+
+    key: RunKey
+    module: str
+    method_config: dict[str, Any]
+    training_env: dict[str, Any] | None
+    eval_config: dict[str, Any]
+    variant_overrides: dict[str, Any]
+    budgets: dict[str, Any]
+    user_overrides: dict[str, Any]
+    baseline: bool
+    cheats: bool
+    work: float
+    """Training work of the resolved config (:func:`training_work`; 0 for baselines)."""
+    budget_scale: float
+    """``work`` relative to the same variant on the ``smoke`` profile: orders runs longest first."""
+
+    def stored_config(self, dataset: DatasetRef) -> dict[str, Any]:
+        """What ``config.json`` holds besides the key."""
+        return {
+            "method": {
+                "name": self.key.method,
+                "module": self.module,
+                "variant": self.key.variant,
+                "variant_overrides": self.variant_overrides,
+                "baseline": self.baseline,
+                "cheats": self.cheats,
+            },
+            "method_config": self.method_config,
+            "training_env": self.training_env,
+            "eval_config": self.eval_config,
+            "profile": {
+                "name": self.key.profile,
+                "budgets": self.budgets,
+                "max_starts": self.eval_config["max_starts"],
+            },
+            "user_overrides": self.user_overrides,
+            "dataset": {"name": dataset.name, "hash": dataset.hash, "options": dict(dataset.options)},
+        }
+
+
+SEMANTIC_SECTIONS = ("method_config", "training_env", "eval_config")
+"""Sections of config.json that must agree between a stored run and the grid that reuses it."""
+
+
+def split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    """Split ``--set`` items into per-method overrides and data set overrides.
+
+    Every method name must be known and every field must exist with the right type and range
+    (checked against the method's default config now, before anything runs).
+    """
+    per_method: dict[str, dict[str, Any]] = {}
+    data: dict[str, Any] = {}
+    for dotted, value in overrides.items():
+        scope, sep, name = dotted.partition(".")
+        if not sep or not name:
+            raise ConfigError(f"override {dotted!r} must be METHOD.FIELD=VALUE or data.FIELD=VALUE")
+        if scope == DATA_PREFIX:
+            data[name] = value
+            continue
+        entry = catalog.get_entry(scope)
+        per_method.setdefault(scope, {})[name] = value
+        replace_checked(entry.config_cls(), per_method[scope])
+    return per_method, data
+
+
+def budget_fields(entry: catalog.MethodEntry) -> list[str]:
+    """The fields of the method's smoke overrides that size its training: positive numbers whose
+    names contain steps, iterations, episodes, epochs, updates, passes, samples or sequences."""
+    return [
+        name
+        for name, value in entry.profile_budgets.get("smoke", {}).items()
+        if _BUDGET_FIELD.search(name) and isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
+    ]
+
+
+def training_work(entry: catalog.MethodEntry, config: Any) -> float:
+    """How much training ``config`` asks for, in units proportional to its training time.
+
+    The method's own ``training_budget(config)`` where it defines one (optional in the method
+    contract); otherwise the product of its :func:`budget_fields`, a heuristic that is wrong for a
+    method whose budget fields are alternatives (e.g. steps for one algorithm, iterations for
+    another). 0 for baselines, which train nothing.
+    """
+    if entry.baseline:
+        return 0.0
+    if entry.training_budget is not None:
+        return float(entry.training_budget(config))
+    work = 1.0
+    for name in budget_fields(entry):
+        work *= float(getattr(config, name))
+    return work
+
+
+def resolve_run(
+    entry: catalog.MethodEntry,
+    variant: str,
+    profile: Profile,
+    arm: str,
+    seed: int,
+    dataset: DatasetRef,
+    user_overrides: dict[str, Any],
+) -> RunSpec:
+    """The fully checked spec of one run."""
+    entry.check_variant(variant)
+    variant_overrides = dict(entry.variants[variant])
+    budgets = profile.budgets(entry)
+    config = replace_checked(entry.config_cls(), {**variant_overrides, **budgets, **user_overrides})
+    smoke_budgets = entry.profile_budgets.get("smoke", {})
+    smoke_config = replace_checked(entry.config_cls(), {**variant_overrides, **smoke_budgets, **user_overrides})
+    work = training_work(entry, config)
+    smoke_work = training_work(entry, smoke_config)
+    training_env = config_to_dict(entry.training_env(config)) if entry.training_env is not None else None
+    key = RunKey(dataset.name, dataset.hash, profile.name, entry.name, variant, arm, seed)
+    return RunSpec(
+        key=key,
+        module=entry.module,
+        method_config=config_to_dict(config),
+        training_env=training_env,
+        eval_config=config_to_dict(profile.eval_config(seed)),
+        variant_overrides=variant_overrides,
+        budgets=budgets,
+        user_overrides=dict(user_overrides),
+        baseline=entry.baseline,
+        cheats=entry.cheats,
+        work=work,
+        budget_scale=work / smoke_work if smoke_work > 0 else 0.0,
+    )
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The runs of the selected studies, each once, and which studies use which runs."""
+
+    runs: tuple[RunSpec, ...]
+    studies: dict[str, tuple[ResolvedEntry, ...]]
+    unavailable: dict[str, str]
+    """Study name -> the one-line reason it was skipped."""
+
+
+def parse_arms(text: str | None, profile: Profile) -> tuple[str, ...]:
+    if text is None:
+        return profile.arms
+    arms = tuple(part.strip() for part in text.split(",") if part.strip())
+    unknown = [arm for arm in arms if arm not in ARMS]
+    if unknown or not arms:
+        raise ConfigError(f"unknown arm {', '.join(unknown) or repr(text)} (choose from {', '.join(ARMS)})")
+    return tuple(dict.fromkeys(arms))
+
+
+def build_grid(
+    studies: Iterable[Study],
+    profile: Profile,
+    dataset: DatasetRef,
+    *,
+    seeds: int | None = None,
+    arms: tuple[str, ...] | None = None,
+    overrides: dict[str, dict[str, Any]] | None = None,
+    extra_runs: Iterable[tuple[str, str | None]] = (),
+    strict: bool = False,
+) -> Grid:
+    """Resolve ``studies`` (plus ``extra_runs``: (method, variant or None)) into a grid.
+
+    ``strict``: an unavailable study is an error (the user named it) instead of being skipped.
+    """
+    n_seeds = profile.seeds if seeds is None else seeds
+    if n_seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {n_seeds}")
+    arms = profile.arms if arms is None else arms
+    overrides = overrides or {}
+    resolved: dict[str, tuple[ResolvedEntry, ...]] = {}
+    unavailable: dict[str, str] = {}
+    for study in studies:
+        try:
+            resolved[study.name] = resolve(study)
+        except StudyUnavailable as reason:
+            if strict:
+                raise
+            unavailable[study.name] = str(reason)
+    pairs: dict[tuple[str, str], None] = {}
+    for entries in resolved.values():
+        for entry in entries:
+            pairs[(entry.method, entry.variant)] = None
+    for method, variant in extra_runs:
+        entry = catalog.get_entry(method)
+        variant = variant or entry.default_variant
+        entry.check_variant(variant)
+        pairs[(method, variant)] = None
+    runs: list[RunSpec] = []
+    folders: dict[str, RunKey] = {}
+    for method, variant in pairs:
+        entry = catalog.get_entry(method)
+        for arm in arms:
+            for seed in range(n_seeds):
+                spec = resolve_run(entry, variant, profile, arm, seed, dataset, overrides.get(method, {}))
+                clash = folders.setdefault(spec.key.folder_name, spec.key)
+                if clash != spec.key:
+                    raise ConfigError(f"runs {clash} and {spec.key} would share the folder {spec.key.folder_name}")
+                runs.append(spec)
+    return Grid(runs=tuple(runs), studies=resolved, unavailable=unavailable)
+
+
+def longest_first(runs: Iterable[RunSpec]) -> list[RunSpec]:
+    """Runs ordered by :attr:`RunSpec.budget_scale`, largest first, baselines last, so the grid
+    has no serial tail of one long run; ties keep the grid's order (studies, arms, seeds)."""
+    return sorted(runs, key=lambda spec: spec.budget_scale, reverse=True)

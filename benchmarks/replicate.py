@@ -1,0 +1,515 @@
+"""Run the grid of every study of the three papers, then build the report.
+
+    python -m benchmarks.replicate --profile quick              # every figure, 3 seeds (start here)
+    python -m benchmarks.replicate --profile paper --dataset rendered   # the papers' budgets
+    python -m benchmarks.replicate --only vtm sampling --seeds 5
+    python -m benchmarks.replicate --method my_method --profile smoke   # just one method
+    python -m benchmarks.replicate --dry-run                    # what is done / to do, and how long
+
+Each run (data set, profile, method, variant, arm, seed) is trained once, even if several studies
+use it, and stored in its own folder under RESULTS/runs. A finished run is never redone, so an
+interrupted grid (Ctrl-C, SIGKILL, a reboot) resumes where it stopped by running the same command
+again and ends with exactly the results of an uninterrupted run; a partial or corrupt run folder
+is reported and redone. Runs go longest first, on a local process pool (one torch thread per
+worker) or on Ray. Afterwards RESULTS/all_runs.{parquet,csv} and RESULTS/all_curves.{parquet,csv}
+hold every run as tidy tables, and the report is built into --report-dir.
+
+--set METHOD.FIELD=VALUE changes a method's config field (values are JSON literals) and
+--set data.FIELD=VALUE a field of the data set's build config; a results folder whose stored
+runs were made with other values is refused (use another --results folder).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import fcntl
+import heapq
+import json
+import logging
+import math
+import os
+import sys
+from collections import defaultdict
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NoReturn
+
+from tqdm.auto import tqdm
+
+from aorbench.config import parse_overrides
+from aorbench.errors import AorError, ConfigError, DataError, cli_entry
+from aorbench.nn import set_threads
+from benchmarks import catalog
+from benchmarks.executors import RunFailure, default_workers, execute_run, git_commit, make_executor
+from benchmarks.grid import (
+    SEMANTIC_SECTIONS,
+    DatasetRef,
+    Grid,
+    RunSpec,
+    budget_fields,
+    build_grid,
+    longest_first,
+    parse_arms,
+    resolve_run,
+    split_overrides,
+)
+from benchmarks.profiles import PROFILES, Profile, get_profile
+from benchmarks.results import (
+    CONFIG_FILE,
+    DEFAULT_RESULTS,
+    RUNS_SUBFOLDER,
+    CorruptRun,
+    RunKey,
+    export_tables,
+    load_runs,
+    remove_stale_partials,
+    run_folders,
+    verify_folder,
+    write_run,
+)
+from benchmarks.studies import STUDIES, Study, get_study
+from data.registry import DATASETS, load_dataset
+from data.store import BeliefDataset
+
+DEFAULT_REPORT_DIR = Path("paper_tables")
+log = logging.getLogger("benchmarks")
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are ConfigErrors: one line and exit status 2 via cli_entry."""
+
+    def error(self, message: str) -> NoReturn:
+        raise ConfigError(f"{message} (see {self.prog} --help)")
+
+
+def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options replicate and ablation share."""
+    parser.add_argument("--profile", default="quick", help=f"budget level: {', '.join(PROFILES)} (default quick)")
+    parser.add_argument("--dataset", default="rendered", help=f"{', '.join(DATASETS)} (default rendered)")
+    parser.add_argument("--germs-dir", help="folder of the GERMS release pickles (with --dataset germs)")
+    parser.add_argument("--seeds", type=int, help="seeds 0..N-1 of every configuration (default: the profile's)")
+    parser.add_argument("--arms", help="comma-separated tasks, e.g. left,right (default: the profile's)")
+    parser.add_argument(
+        "--method",
+        action="append",
+        default=[],
+        metavar="NAME[:VARIANT]",
+        help="run this method (its default variant unless given; repeatable): instead of all "
+        "studies, or in addition to those of --only / NAME",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="METHOD.FIELD=VALUE",
+        dest="overrides",
+        help="override a config field of a method (or data.FIELD of the data set); repeatable",
+    )
+    parser.add_argument("--executor", default="local", help="local (process pool, default) or ray")
+    parser.add_argument(
+        "--workers", type=int, help="parallel runs (default: one per CPU; ray: the local instance's CPUs)"
+    )
+    parser.add_argument("--address", help="Ray cluster address (with --executor ray); default: a local instance")
+    parser.add_argument(
+        "--results",
+        type=Path,
+        default=DEFAULT_RESULTS,
+        help="results folder: runs in RESULTS/runs, tidy tables beside them (default results)",
+    )
+    parser.add_argument(
+        "--report-dir", type=Path, default=DEFAULT_REPORT_DIR, help="report output (default paper_tables)"
+    )
+    parser.add_argument("--no-report", action="store_true", help="run the grid and the tables, skip the report")
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the grid (done / to do) and a wall-time estimate from a short calibration; train nothing",
+    )
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A validated grid, ready to run: nothing has been written yet."""
+
+    grid: Grid
+    profile: Profile
+    dataset: DatasetRef
+    runs_root: Path
+    done: frozenset[RunKey]
+    corrupt: tuple[str, ...]
+    """One line per partial or corrupt folder of this grid (they are redone)."""
+
+    @property
+    def to_do(self) -> list[RunSpec]:
+        return longest_first(spec for spec in self.grid.runs if spec.key not in self.done)
+
+
+def parse_method_options(items: Sequence[str]) -> list[tuple[str, str | None]]:
+    runs = []
+    for item in items:
+        name, sep, variant = item.partition(":")
+        if not name or (sep and not variant):
+            raise ConfigError(f"--method {item!r} must be NAME or NAME:VARIANT")
+        catalog.get_entry(name)
+        runs.append((name, variant or None))
+    return runs
+
+
+def load_grid_dataset(args: argparse.Namespace, data_options: dict[str, Any]) -> tuple[BeliefDataset, DatasetRef]:
+    if args.dataset not in DATASETS:
+        raise DataError(f"unknown data set {args.dataset!r} (choose from {', '.join(DATASETS)})")
+    if args.germs_dir is not None and args.dataset != "germs":
+        raise ConfigError("--germs-dir applies to --dataset germs only")
+    germs_dir = None
+    if args.dataset == "germs":
+        if args.germs_dir is None:
+            raise DataError("--dataset germs needs --germs-dir PATH (the folder of the GERMS pickles)")
+        folder = Path(args.germs_dir)
+        if not folder.is_dir() or not os.access(folder, os.R_OK | os.X_OK):
+            raise DataError(f"--germs-dir {folder} is not a readable folder")
+        germs_dir = str(folder.resolve())
+    dataset = load_dataset(args.dataset, germs_dir=germs_dir, **data_options)
+    ref = DatasetRef(args.dataset, dataset.hash, germs_dir, tuple(sorted(data_options.items())))
+    return dataset, ref
+
+
+def scan_results(runs_root: Path, grid: Grid, dataset: DatasetRef) -> tuple[frozenset[RunKey], tuple[str, ...]]:
+    """Complete runs of this grid and one line per corrupt folder of it.
+
+    Refuses (AorError) a results folder holding runs of another data set hash, or runs of this
+    grid stored with a different resolved config.
+    """
+    specs = {spec.key.folder_name: spec for spec in grid.runs}
+    done: set[RunKey] = set()
+    corrupt: list[str] = []
+    others: dict[str, int] = defaultdict(int)
+    for folder in run_folders(runs_root):
+        try:
+            key = verify_folder(folder)
+        except CorruptRun as error:
+            if folder.name in specs:
+                corrupt.append(f"{error}; redoing it")
+            else:
+                log.warning("%s (not part of this grid; left alone)", error)
+            continue
+        if (key.dataset, key.dataset_hash) != (dataset.name, dataset.hash):
+            others[f"{key.dataset}-{key.dataset_hash[:8]}"] += 1
+            continue
+        spec = specs.get(folder.name)
+        if spec is None:
+            continue
+        stored = json.loads((folder / CONFIG_FILE).read_text())
+        expected = spec.stored_config(dataset)
+        for section in SEMANTIC_SECTIONS:
+            if stored.get(section) != expected[section]:
+                raise AorError(
+                    f"{folder} was made with a different {section.replace('_', ' ')} than this grid "
+                    f"({_first_difference(stored.get(section), expected[section])}); use another --results folder"
+                )
+        done.add(key)
+    if others:
+        listing = ", ".join(f"{name} ({count} runs)" for name, count in sorted(others.items()))
+        raise AorError(
+            f"{runs_root} holds results of another data set ({listing}), this grid uses "
+            f"{dataset.name}-{dataset.hash[:8]}; use another --results folder"
+        )
+    return frozenset(done), tuple(corrupt)
+
+
+def _first_difference(stored: Any, expected: Any) -> str:
+    if isinstance(stored, dict) and isinstance(expected, dict):
+        for name in sorted(set(stored) | set(expected)):
+            if stored.get(name) != expected.get(name):
+                return f"{name}: stored {stored.get(name)!r}, now {expected.get(name)!r}"
+    return f"stored {stored!r}, now {expected!r}"
+
+
+def plan(args: argparse.Namespace, studies: Sequence[Study], strict: bool) -> tuple[Plan, BeliefDataset]:
+    """Validate every input and resolve the grid; raises AorError before anything is written."""
+    profile = get_profile(args.profile)
+    arms = parse_arms(args.arms, profile)
+    per_method, data_options = split_overrides(parse_overrides(args.overrides))
+    extra_runs = parse_method_options(args.method)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    if args.executor not in ("local", "ray"):
+        raise ConfigError(f"unknown executor {args.executor!r} (choose from local, ray)")
+    dataset, ref = load_grid_dataset(args, data_options)
+    grid = build_grid(
+        studies, profile, ref, seeds=args.seeds, arms=arms, overrides=per_method, extra_runs=extra_runs, strict=strict
+    )
+    for arm in arms:
+        dataset.rows(arm, "train")
+        dataset.rows(arm, "test")
+    runs_root = Path(args.results) / RUNS_SUBFOLDER
+    done, corrupt = scan_results(runs_root, grid, ref)
+    return Plan(grid, profile, ref, runs_root, done, corrupt), dataset
+
+
+@contextlib.contextmanager
+def exclusive(runs_root: Path) -> Iterator[None]:
+    """Hold a lock on the results folder: two grids writing one folder would race."""
+    runs_root.mkdir(parents=True, exist_ok=True)
+    with open(runs_root / ".lock", "w") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise AorError(f"another grid is writing to {runs_root}") from None
+        yield
+
+
+def run_plan(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> list[RunFailure]:
+    """Run every run still to do; the driver writes each result as it arrives."""
+    executor = make_executor(args.executor, args.workers, args.address)
+    to_do = plan.to_do
+    for line in plan.corrupt:
+        print(f"warning: {line}", file=sys.stderr)
+    for reason in plan.grid.unavailable.values():
+        print(f"skipped: {reason}", file=sys.stderr)
+    failures: list[RunFailure] = []
+    with exclusive(plan.runs_root):
+        remove_stale_partials(plan.runs_root)
+        print(
+            f"{len(plan.grid.runs)} runs in the grid ({plan.profile.name} profile, {plan.dataset.name}-"
+            f"{plan.dataset.hash[:8]}): {len(plan.grid.runs) - len(to_do)} done, {len(to_do)} to do",
+            file=sys.stderr,
+        )
+        if not to_do:
+            return failures
+        code = git_commit()
+        spec_of = {spec.key: spec for spec in to_do}
+        bar = tqdm(total=len(to_do), desc="runs", unit="run", file=sys.stderr, dynamic_ncols=True)
+        for outcome in executor.run(to_do, plan.dataset, dataset, code):
+            if isinstance(outcome, RunFailure):
+                failures.append(outcome)
+                _write_failure(Path(args.results), outcome)
+                bar.write(f"failed: {outcome.key}: {outcome.error}", file=sys.stderr)
+            else:
+                spec = spec_of[outcome.key]
+                write_run(
+                    plan.runs_root,
+                    outcome.key,
+                    config=spec.stored_config(plan.dataset),
+                    evaluation=outcome.evaluation,
+                    curves=outcome.curves,
+                    policy=outcome.policy,
+                    provenance=outcome.provenance,
+                )
+                bar.set_postfix_str(f"{outcome.key.method}/{outcome.key.variant} s{outcome.key.seed}", refresh=False)
+            bar.update()
+        bar.close()
+    return failures
+
+
+def _write_failure(results: Path, failure: RunFailure) -> None:
+    folder = results / "failures"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{failure.key.folder_name}.log").write_text(f"{failure.key}\n{failure.traceback}")
+
+
+# Dry run ---------------------------------------------------------------------------------------------
+RELEVANT_SLOWDOWN = 0.3
+"""A budget field sizes training if doubling it adds at least this share to the training time."""
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Timings of one method on this machine: train time = fixed_s + per_work_s x work, where
+    work is the method's ``training_budget`` or, lacking it, the product of ``work_fields``."""
+
+    fixed_s: float
+    per_work_s: float
+    eval_s: float
+    eval_starts: int
+    work_fields: tuple[str, ...] | None
+    """The budget fields found to size training; None: the method's own training_budget."""
+
+    def work(self, spec: RunSpec) -> float:
+        if self.work_fields is None or spec.baseline:
+            return spec.work
+        return math.prod(float(spec.method_config[name]) for name in self.work_fields)
+
+    def estimate(self, spec: RunSpec, test_frames: int) -> float:
+        """Seconds of ``spec``: training extrapolated along its work, evaluation along its number
+        of starting views."""
+        starts = min(spec.eval_config["max_starts"] or test_frames, test_frames)
+        return self.fixed_s + self.per_work_s * self.work(spec) + self.eval_s * starts / self.eval_starts
+
+
+def calibrate(plan: Plan, dataset: BeliefDataset) -> dict[str, Calibration]:
+    """Time each method of the runs to do here, on the smoke profile, in its default variant.
+
+    After one untimed warm-up run, a smoke run gives the base time; then each budget field is
+    doubled in turn (only the first one whose doubling adds work, for a method with its own
+    ``training_budget``). Without ``training_budget``, the fields whose doubling slows training
+    by at least RELEVANT_SLOWDOWN are taken to size it (multiplicatively), the others ignored.
+    """
+    smoke = get_profile("smoke")
+    calibrations: dict[str, Calibration] = {}
+    code = git_commit()
+    arm = plan.to_do[0].key.arm
+    methods = dict.fromkeys(spec.key.method for spec in plan.to_do)
+
+    def timed(entry: catalog.MethodEntry, overrides: dict[str, Any]) -> tuple[RunSpec, float, float, int]:
+        spec = resolve_run(entry, entry.default_variant, smoke, arm, 0, plan.dataset, overrides)
+        result = execute_run(spec, plan.dataset, code, dataset)
+        seconds = result.provenance["wall_time_s"]
+        return spec, seconds["train"], seconds["eval"], int(result.evaluation["n_starts"].iloc[0])
+
+    for method in tqdm(methods, desc="calibrating", unit="method", file=sys.stderr, leave=False):
+        entry = catalog.get_entry(method)
+        timed(entry, {})  # warm-up: first calls pay one-time costs (allocations, kernel choice)
+        base, train_s, eval_s, starts = timed(entry, {})
+        own_budget = entry.training_budget is not None
+        slopes, relevant = [], []
+        for name in [] if entry.baseline else budget_fields(entry):
+            doubled = {name: 2 * entry.profile_budgets["smoke"][name]}
+            if own_budget:
+                larger = resolve_run(entry, entry.default_variant, smoke, arm, 0, plan.dataset, doubled)
+                if larger.work > base.work:
+                    larger_train_s = timed(entry, doubled)[1]
+                    slopes.append(max(larger_train_s - train_s, 0.0) / (larger.work - base.work))
+                    break
+                continue
+            larger_train_s = timed(entry, doubled)[1]
+            if larger_train_s - train_s >= RELEVANT_SLOWDOWN * train_s:
+                relevant.append(name)
+                slopes.append(larger_train_s - train_s)  # per doubling of a product: x work
+        fields = None if own_budget else tuple(relevant)
+        calibration = Calibration(train_s, 0.0, eval_s, starts, fields)
+        if slopes:
+            base_work = calibration.work(base)
+            per_work = sum(slopes) / len(slopes) / (1.0 if own_budget else base_work)
+            calibration = Calibration(max(train_s - per_work * base_work, 0.0), per_work, eval_s, starts, fields)
+        calibrations[method] = calibration
+    return calibrations
+
+
+def makespan(durations: Sequence[float], workers: int) -> float:
+    """Wall time of running ``durations`` longest first on ``workers`` parallel slots."""
+    slots = [0.0] * workers
+    for duration in sorted(durations, reverse=True):
+        heapq.heapreplace(slots, slots[0] + duration)
+    return max(slots)
+
+
+def _duration(seconds: float) -> str:
+    seconds = round(seconds)
+    hours, rest = divmod(seconds, 3600)
+    minutes, seconds = divmod(rest, 60)
+    return f"{hours} h {minutes:02d} min" if hours else f"{minutes} min {seconds:02d} s"
+
+
+def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> None:
+    """Print the grid per (method, variant): runs done and to do, and the estimated wall time."""
+    to_do = plan.to_do
+    for line in plan.corrupt:
+        print(f"corrupt (will be redone): {line}")
+    for reason in plan.grid.unavailable.values():
+        print(f"unavailable: {reason}")
+    measured = _measured_seconds(plan.runs_root)
+    timings = calibrate(plan, dataset) if to_do else {}
+    rows: dict[tuple[str, str], list[int | float]] = {}
+    estimates = []
+    for spec in plan.grid.runs:
+        row = rows.setdefault((spec.key.method, spec.key.variant), [0, 0, 0.0])
+        if spec.key in plan.done:
+            row[0] += 1
+            continue
+        seconds = measured.get((spec.key.method, spec.key.variant, spec.key.profile))
+        if seconds is None:
+            seconds = timings[spec.key.method].estimate(spec, len(dataset.rows(spec.key.arm, "test")))
+        row[1] += 1
+        row[2] += seconds
+        estimates.append(seconds)
+    width = max([len("method / variant"), *(len(f"{m} / {v}") for m, v in rows)])
+    print(f"{'method / variant':<{width}}  done  to do  est. run-s")
+    for (method, variant), (done, pending, seconds) in rows.items():
+        print(f"{method + ' / ' + variant:<{width}}  {done:4d}  {pending:5d}  {seconds:10.1f}")
+    workers = args.workers or default_workers()
+    plural = "s" if workers != 1 else ""
+    print(
+        f"{len(plan.grid.runs)} runs ({plan.profile.name} profile, {plan.dataset.name}-{plan.dataset.hash[:8]}, "
+        f"studies: {', '.join(plan.grid.studies) or 'none'}): {len(plan.done)} done, {len(to_do)} to do"
+    )
+    print(
+        f"estimated wall time: {_duration(makespan(estimates, workers))} on {workers} worker{plural} "
+        f"(smoke runs timed on this machine with each budget field doubled in turn, extrapolated to each run's "
+        f"budget and starting views; measured times of finished runs where there are any)"
+    )
+
+
+def _measured_seconds(runs_root: Path) -> dict[tuple[str, str, str], float]:
+    runs = load_runs(runs_root)
+    if runs.empty:
+        return {}
+    per_run = runs.drop_duplicates(subset=["method", "variant", "profile", "arm", "seed"])
+    means = per_run.groupby(["method", "variant", "profile"])["wall_time_s"].mean()
+    return {key: float(value) for key, value in means.items()}
+
+
+# Report ----------------------------------------------------------------------------------------------
+def build_outputs(args: argparse.Namespace, runs_root: Path, profile: str) -> None:
+    """Tidy tables of all runs, then the report of this profile's runs (if benchmarks.report is
+    installed)."""
+    for path in export_tables(runs_root):
+        print(f"wrote {path}", file=sys.stderr)
+    if args.no_report:
+        return
+    try:
+        from benchmarks.report import build_report
+    except ImportError as error:
+        print(f"report skipped: benchmarks.report is not available ({error})", file=sys.stderr)
+        return
+    germs_dir = Path(args.germs_dir) if args.germs_dir else None
+    build_report(runs_root, Path(args.report_dir), profile=profile, germs_dir=germs_dir)
+    print(f"report in {args.report_dir}", file=sys.stderr)
+
+
+def run_cli(args: argparse.Namespace, studies: Sequence[Study], strict: bool) -> int:
+    logging.basicConfig(format="warning: %(message)s", level=logging.WARNING)
+    set_threads(1)
+    grid_plan, dataset = plan(args, studies, strict)
+    if args.dry_run:
+        dry_run(grid_plan, dataset, args)
+        return 0
+    failures = run_plan(grid_plan, dataset, args)
+    build_outputs(args, grid_plan.runs_root, grid_plan.profile.name)
+    if failures:
+        print(
+            f"{len(failures)} runs failed (tracebacks in {Path(args.results) / 'failures'}); "
+            f"running the same command again retries them",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def make_parser() -> OneLineParser:
+    parser = OneLineParser(
+        prog="python -m benchmarks.replicate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        metavar="STUDY",
+        help=f"run only these studies ({', '.join(STUDIES)}); default: all available",
+    )
+    add_grid_arguments(parser)
+    return parser
+
+
+@cli_entry
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    if args.only:
+        return run_cli(args, [get_study(name) for name in args.only], strict=True)
+    if args.method:
+        return run_cli(args, [], strict=True)
+    return run_cli(args, list(STUDIES.values()), strict=False)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

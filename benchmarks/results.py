@@ -1,0 +1,425 @@
+"""The results store: one folder per run, written atomically, verified by checksums.
+
+Layout (``root`` is the runs folder, ``results/runs`` by default)::
+
+    results/
+      runs/
+        synth-1a2b3c4d__quick__td3_vtm__ours__left__s03/
+          config.json       key fields, resolved method config, training env, eval config, profile
+          evaluation.csv    k, accuracy, entropy, n_starts (k = 0..T)
+          curves.csv        the TrainingRecord frame: step + metric columns (empty for baselines)
+          policy.pt         the trained policy (aorbench.policy.save_policy format)
+          provenance.json   git commit, package versions, data set hash, machine, wall times
+          checksums.json    sha256 of every other file; written last
+      all_runs.parquet, all_runs.csv    (export_tables: every run, tidy, for users' own analysis)
+
+A run folder is built under a temporary name beside its final place and renamed into place
+(``os.replace``) only when complete, so a killed writer leaves either nothing or a temporary
+folder that is ignored and cleaned up. A folder whose checksums are missing or do not match is
+corrupt: :func:`is_complete` logs it and answers False, so the harness redoes the run.
+
+The folder name is derived from the :class:`RunKey`; the true names (a variant such as
+``BL+SSDN+ER(c=0.3)``) are kept in ``config.json``, which is what every loader reads.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import re
+import shutil
+import tempfile
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from aorbench.errors import AorError
+from aorbench.policy import Policy, load_policy, save_policy
+from benchmarks.catalog import import_policy_types
+
+log = logging.getLogger(__name__)
+
+DEFAULT_RESULTS = Path("results")
+"""The results folder; runs live in its ``runs`` subfolder, the tidy tables beside it."""
+RUNS_SUBFOLDER = "runs"
+
+CONFIG_FILE = "config.json"
+EVALUATION_FILE = "evaluation.csv"
+CURVES_FILE = "curves.csv"
+POLICY_FILE = "policy.pt"
+PROVENANCE_FILE = "provenance.json"
+CHECKSUMS_FILE = "checksums.json"
+RUN_FILES = (CONFIG_FILE, EVALUATION_FILE, CURVES_FILE, POLICY_FILE, PROVENANCE_FILE)
+"""Every file of a run folder besides ``checksums.json``, which lists their sha256."""
+
+EVALUATION_COLUMNS = ("k", "accuracy", "entropy", "n_starts")
+TEMP_PREFIX = ".partial-"
+"""Run folders under construction start with this (followed by the writer's pid)."""
+
+_SAFE = re.compile(r"[^A-Za-z0-9.=+-]+")
+
+
+def safe_name(name: str) -> str:
+    """``name`` using only ``[A-Za-z0-9._=+-]`` and never ``__`` (the folder-name separator).
+
+    Runs of other characters (and underscores) become one ``-`` (``_`` between alphanumerics
+    is kept when single). If anything changed, 6 hex digits of the name's sha256 are appended,
+    so two names that sanitise alike (``BL(c=1)`` and ``BL[c=1]``) still get different folders:
+    ``BL+SSDN+ER(c=0.3)`` -> ``BL+SSDN+ER-c=0.3-2f1c9e``.
+    """
+    if not name:
+        raise ValueError("a run key field must not be empty")
+    pieces = [_SAFE.sub("-", piece) for piece in name.split("_")]
+    cleaned = "_".join(pieces)
+    cleaned = re.sub(r"_{2,}", "-", cleaned).strip("-_") or "x"
+    if cleaned == name:
+        return name
+    return f"{cleaned}-{hashlib.sha256(name.encode()).hexdigest()[:6]}"
+
+
+@dataclass(frozen=True)
+class RunKey:
+    """What identifies one run: (data set, profile, method, variant, arm, seed).
+
+    ``dataset_hash`` is the data set's full content hash; two runs on data sets that differ in a
+    single belief have different keys and must never be compared.
+    """
+
+    dataset: str
+    dataset_hash: str
+    profile: str
+    method: str
+    variant: str
+    arm: str
+    seed: int
+
+    @property
+    def folder_name(self) -> str:
+        """e.g. ``synth-1a2b3c4d__quick__td3_vtm__ours__left__s03`` (no timestamps)."""
+        parts = (
+            f"{safe_name(self.dataset)}-{safe_name(self.dataset_hash)[:8]}",
+            safe_name(self.profile),
+            safe_name(self.method),
+            safe_name(self.variant),
+            safe_name(self.arm),
+            f"s{self.seed:02d}",
+        )
+        return "__".join(parts)
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> RunKey:
+        try:
+            return cls(**{field.name: values[field.name] for field in fields(cls)})
+        except (KeyError, TypeError) as error:
+            raise AorError(f"malformed run key {values!r}: {error}") from None
+
+    def __str__(self) -> str:
+        return f"{self.method}/{self.variant} {self.arm} seed {self.seed} ({self.profile}, {self.dataset})"
+
+
+KEY_FIELDS = tuple(field.name for field in fields(RunKey))
+
+
+class CorruptRun(AorError):
+    """A run folder exists but is partial, altered or unreadable."""
+
+
+def run_folder(root: Path, key: RunKey) -> Path:
+    return Path(root) / key.folder_name
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _write_json(path: Path, value: Any) -> None:
+    path.write_text(json.dumps(value, indent=2, sort_keys=True, allow_nan=False) + "\n")
+
+
+def _fsync_folder(folder: Path) -> None:
+    for path in folder.iterdir():
+        with open(path, "rb") as handle:
+            os.fsync(handle.fileno())
+    descriptor = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+def policy_bytes(policy: Policy) -> bytes:
+    """The bytes :func:`~aorbench.policy.save_policy` writes for ``policy`` (so a worker can ship
+    a trained policy to the driver without a shared file system)."""
+    with tempfile.TemporaryDirectory(prefix="aorbench-policy-") as folder:
+        path = Path(folder) / POLICY_FILE
+        save_policy(policy, path)
+        return path.read_bytes()
+
+
+def write_run(
+    root: Path,
+    key: RunKey,
+    *,
+    config: dict[str, Any],
+    evaluation: pd.DataFrame,
+    curves: pd.DataFrame,
+    policy: Policy | bytes,
+    provenance: dict[str, Any],
+) -> Path:
+    """Write one run folder atomically and return its path.
+
+    ``config`` is stored with the key fields added under ``"key"``; ``evaluation`` must have the
+    columns ``k, accuracy, entropy, n_starts``; ``curves`` is the TrainingRecord frame (may be
+    empty); ``policy`` is a Policy or the bytes of its policy file (:func:`policy_bytes`).
+    An existing folder of the same key (a corrupt one being redone) is replaced.
+    """
+    root = Path(root)
+    missing = [column for column in EVALUATION_COLUMNS if column not in evaluation.columns]
+    if missing:
+        raise ValueError(f"evaluation table lacks columns {missing}")
+    if "key" in config:
+        raise ValueError("config must not contain 'key': write_run adds the key fields itself")
+    root.mkdir(parents=True, exist_ok=True)
+    final = run_folder(root, key)
+    staging = Path(tempfile.mkdtemp(prefix=f"{TEMP_PREFIX}{os.getpid()}-{final.name}.", dir=root))
+    try:
+        _write_json(staging / CONFIG_FILE, {"key": key.as_dict(), **config})
+        evaluation.loc[:, list(EVALUATION_COLUMNS)].to_csv(staging / EVALUATION_FILE, index=False)
+        if curves.columns.empty:  # a baseline logs nothing: keep the header of the step column
+            curves = pd.DataFrame({"step": pd.Series(dtype="int64")})
+        curves.to_csv(staging / CURVES_FILE, index=False)
+        if isinstance(policy, bytes):
+            (staging / POLICY_FILE).write_bytes(policy)
+        else:
+            save_policy(policy, staging / POLICY_FILE)
+        _write_json(staging / PROVENANCE_FILE, provenance)
+        _write_json(staging / CHECKSUMS_FILE, {name: _sha256(staging / name) for name in RUN_FILES})
+        _fsync_folder(staging)
+        if final.exists():
+            # os.replace cannot replace a non-empty folder: move the old one aside first. A crash
+            # between the two renames leaves no folder for this key, so the run is redone.
+            doomed = Path(tempfile.mkdtemp(prefix=f"{TEMP_PREFIX}{os.getpid()}-old-{final.name}.", dir=root))
+            os.replace(final, doomed / final.name)
+            os.replace(staging, final)
+            shutil.rmtree(doomed, ignore_errors=True)
+        else:
+            os.replace(staging, final)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return final
+
+
+def verify_folder(folder: Path) -> RunKey:
+    """The key of a complete run folder; :class:`CorruptRun` naming what is wrong otherwise."""
+    folder = Path(folder)
+    try:
+        checksums = json.loads((folder / CHECKSUMS_FILE).read_text())
+    except FileNotFoundError:
+        raise CorruptRun(f"run folder {folder} is partial: no {CHECKSUMS_FILE}") from None
+    except (OSError, ValueError) as error:
+        raise CorruptRun(f"run folder {folder} has an unreadable {CHECKSUMS_FILE}: {error}") from None
+    if not isinstance(checksums, dict) or sorted(checksums) != sorted(RUN_FILES):
+        raise CorruptRun(f"run folder {folder}: {CHECKSUMS_FILE} does not list exactly {', '.join(RUN_FILES)}")
+    for name, expected in checksums.items():
+        path = folder / name
+        if not path.is_file():
+            raise CorruptRun(f"run folder {folder} lacks {name}")
+        if _sha256(path) != expected:
+            raise CorruptRun(f"run folder {folder}: {name} does not match its checksum")
+    try:
+        key = RunKey.from_dict(json.loads((folder / CONFIG_FILE).read_text())["key"])
+    except (ValueError, KeyError, TypeError) as error:
+        raise CorruptRun(f"run folder {folder}: {CONFIG_FILE} has no valid key ({error})") from None
+    if key.folder_name != folder.name:
+        raise CorruptRun(f"run folder {folder} holds the run {key.folder_name}")
+    return key
+
+
+def is_complete(root: Path, key: RunKey) -> bool:
+    """True if the run's folder exists and verifies; a corrupt folder is logged and gives False."""
+    folder = run_folder(root, key)
+    if not folder.exists():
+        return False
+    try:
+        verify_folder(folder)
+    except CorruptRun as error:
+        log.warning("%s; it will be redone", error)
+        return False
+    return True
+
+
+def run_folders(root: Path) -> list[Path]:
+    """Every run folder under ``root`` (complete or not), sorted; temporary folders excluded."""
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    return sorted(path for path in root.iterdir() if path.is_dir() and not path.name.startswith("."))
+
+
+def list_runs(root: Path) -> list[RunKey]:
+    """Keys of every complete run under ``root``; corrupt folders are logged and skipped."""
+    keys = []
+    for folder in run_folders(root):
+        try:
+            keys.append(verify_folder(folder))
+        except CorruptRun as error:
+            log.warning("skipping %s", error)
+    return keys
+
+
+def remove_stale_partials(root: Path) -> list[Path]:
+    """Delete temporary folders left by writers that are no longer running; return them."""
+    removed = []
+    root = Path(root)
+    if not root.is_dir():
+        return removed
+    for path in root.iterdir():
+        if not path.name.startswith(TEMP_PREFIX):
+            continue
+        pid_text = path.name[len(TEMP_PREFIX) :].split("-", 1)[0]
+        if pid_text.isdigit() and _process_alive(int(pid_text)):
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _checked_folder(root: Path, key: RunKey) -> Path:
+    folder = run_folder(root, key)
+    if not folder.exists():
+        raise AorError(f"no stored run {key} under {root}")
+    verify_folder(folder)
+    return folder
+
+
+def load_run_config(root: Path, key: RunKey) -> dict[str, Any]:
+    """The stored ``config.json`` of a complete run (with its ``key`` entry)."""
+    return json.loads((_checked_folder(root, key) / CONFIG_FILE).read_text())
+
+
+def load_run_policy(root: Path, key: RunKey) -> Policy:
+    """The trained policy of a complete run (its policy type must be importable: the harness's
+    catalog imports every registered method and the baselines)."""
+    folder = _checked_folder(root, key)
+    import_policy_types()
+    return load_policy(folder / POLICY_FILE)
+
+
+def load_runs(root: Path) -> pd.DataFrame:
+    """Every complete run as a tidy table, one row per run and k.
+
+    Columns: the :class:`RunKey` fields (``dataset, dataset_hash, profile, method, variant, arm,
+    seed``), then ``k, accuracy, entropy, n_starts``, then ``train_time_s, eval_time_s,
+    wall_time_s`` (train + eval). Rows are sorted by the key fields and k. Runs of several data
+    set hashes are returned as they are; :func:`require_one_dataset` refuses such a mix.
+    """
+    frames = []
+    for key in list_runs(root):
+        folder = run_folder(root, key)
+        table = pd.read_csv(folder / EVALUATION_FILE)
+        provenance = json.loads((folder / PROVENANCE_FILE).read_text())
+        for name, value in key.as_dict().items():
+            table[name] = value
+        table["train_time_s"] = float(provenance["wall_time_s"]["train"])
+        table["eval_time_s"] = float(provenance["wall_time_s"]["eval"])
+        frames.append(table)
+    columns = [*KEY_FIELDS, *EVALUATION_COLUMNS, "train_time_s", "eval_time_s", "wall_time_s"]
+    if not frames:
+        return pd.DataFrame({column: pd.Series(dtype=_DTYPES.get(column, "float64")) for column in columns})
+    table = pd.concat(frames, ignore_index=True)
+    table["wall_time_s"] = table["train_time_s"] + table["eval_time_s"]
+    return table.loc[:, columns].sort_values([*KEY_FIELDS, "k"], kind="stable").reset_index(drop=True)
+
+
+_DTYPES = {
+    "dataset": "object",
+    "dataset_hash": "object",
+    "profile": "object",
+    "method": "object",
+    "variant": "object",
+    "arm": "object",
+    "seed": "int64",
+    "k": "int64",
+    "n_starts": "int64",
+    "step": "int64",
+    "metric": "object",
+}
+
+
+def load_curves(root: Path) -> pd.DataFrame:
+    """Every complete run's training curves in LONG form.
+
+    Columns: the :class:`RunKey` fields, ``step``, ``metric`` (a TrainingRecord column name, e.g.
+    ``episode_reward``), ``value``. Missing values (a metric not logged at a step) are dropped.
+    Runs without curves (baselines) contribute no rows.
+    """
+    frames = []
+    for key in list_runs(root):
+        wide = pd.read_csv(run_folder(root, key) / CURVES_FILE)
+        if wide.empty or len(wide.columns) < 2:
+            continue
+        long = wide.melt(id_vars="step", var_name="metric", value_name="value").dropna(subset=["value"])
+        for name, value in key.as_dict().items():
+            long[name] = value
+        frames.append(long)
+    columns = [*KEY_FIELDS, "step", "metric", "value"]
+    if not frames:
+        return pd.DataFrame({column: pd.Series(dtype=_DTYPES.get(column, "float64")) for column in columns})
+    table = pd.concat(frames, ignore_index=True).loc[:, columns]
+    return table.sort_values([*KEY_FIELDS, "metric", "step"], kind="stable").reset_index(drop=True)
+
+
+def require_one_dataset(runs: pd.DataFrame, where: str = "the results") -> tuple[str, str]:
+    """The single (data set, hash) of a :func:`load_runs` table; AorError if several are mixed."""
+    pairs = runs.loc[:, ["dataset", "dataset_hash"]].drop_duplicates()
+    if len(pairs) == 0:
+        raise AorError(f"{where} hold no complete runs")
+    if len(pairs) > 1:
+        counts = runs.groupby(["dataset", "dataset_hash"]).size()
+        listing = ", ".join(f"{name}-{digest[:8]}" for name, digest in counts.index)
+        raise AorError(f"{where} mix results of different data sets ({listing}); keep one data set per results folder")
+    dataset, digest = pairs.iloc[0]
+    return str(dataset), str(digest)
+
+
+def export_tables(root: Path, out_dir: Path | None = None) -> list[Path]:
+    """Write ``all_runs.parquet`` / ``all_runs.csv`` (:func:`load_runs`) and ``all_curves.parquet``
+    / ``all_curves.csv`` (:func:`load_curves`) into ``out_dir`` (default: beside ``root``, i.e.
+    ``results/``); return the paths. Each file is written under a temporary name, then renamed."""
+    root = Path(root)
+    out_dir = Path(out_dir) if out_dir is not None else root.parent
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for stem, table in (("all_runs", load_runs(root)), ("all_curves", load_curves(root))):
+        for suffix in (".parquet", ".csv"):
+            path = out_dir / f"{stem}{suffix}"
+            staging = path.with_name(f".{path.name}.tmp")
+            if suffix == ".parquet":
+                table.to_parquet(staging, index=False)
+            else:
+                table.to_csv(staging, index=False)
+            os.replace(staging, path)
+            written.append(path)
+    return written

@@ -1,0 +1,160 @@
+"""Bad input to each CLI: one line naming the problem, exit status 2, nothing written."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+import torch
+
+import methods
+from benchmarks import ablation, replicate, results
+from benchmarks.grid import DatasetRef, build_grid
+from benchmarks.profiles import get_profile
+from benchmarks.studies import STUDIES
+from methods.examples import cem_linear
+from methods.examples.cem_linear import LinearBeliefPolicy
+from tests.conftest import SMALL_SYNTH
+
+pytestmark = pytest.mark.usefixtures("small_synth")  # built once; the CLIs load it from the cache
+
+SMALL = [item for name, value in SMALL_SYNTH.items() for item in ("--set", f"data.{name}={value}")]
+
+
+@pytest.fixture(autouse=True)
+def example_registered(monkeypatch):
+    monkeypatch.setitem(methods.METHOD_MODULES, "cem_linear", "methods.examples.cem_linear")
+
+
+def _args(tmp_path, *extra: str) -> list[str]:
+    return [
+        "--profile",
+        "smoke",
+        "--dataset",
+        "synth",
+        *SMALL,
+        "--results",
+        str(tmp_path / "results"),
+        "--report-dir",
+        str(tmp_path / "report"),
+        "--no-report",
+        *extra,
+    ]
+
+
+def _expect_error(capsys, tmp_path, main, argv, message):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err, err
+    assert message in err, err
+    assert not (tmp_path / "results").exists() and not (tmp_path / "report").exists()
+
+
+BAD_REPLICATE = [
+    (["--only", "nope"], "unknown study 'nope'"),
+    (["--method", "nope"], "unknown method 'nope'"),
+    (["--method", "cem_linear:nope"], "has no variant 'nope'"),
+    (["--profile", "huge"], "unknown profile 'huge'"),
+    (["--dataset", "mnist"], "unknown data set 'mnist'"),
+    (["--dataset", "germs"], "needs --germs-dir"),
+    (["--dataset", "germs", "--germs-dir", "/nonexistent/germs"], "not a readable folder"),
+    (["--germs-dir", "/tmp"], "applies to --dataset germs only"),
+    (["--set", "cem_linear.iterations=many"], "expected an integer"),
+    (["--set", "cem_linear.iterations=0"], "iterations must be >= 1"),
+    (["--set", "cem_linear.speed=1"], "has no field 'speed'"),
+    (["--set", "nope.iterations=1"], "unknown method 'nope'"),
+    (["--set", "data.n_objects=lots"], "expected an integer"),
+    (["--arms", "up"], "unknown arm up"),
+    (["--seeds", "0", "--method", "random"], "--seeds must be >= 1"),
+    (["--executor", "slurm"], "unknown executor 'slurm'"),
+    (["--bogus"], "unrecognized arguments: --bogus"),
+]
+
+
+@pytest.mark.parametrize(("extra", "message"), BAD_REPLICATE, ids=[m for _, m in BAD_REPLICATE])
+def test_replicate_rejects_bad_input(capsys, tmp_path, extra, message):
+    _expect_error(capsys, tmp_path, replicate.main, _args(tmp_path, *extra), message)
+
+
+def test_ablation_rejects_bad_input(capsys, tmp_path):
+    _expect_error(capsys, tmp_path, ablation.main, _args(tmp_path, "nope"), "unknown study 'nope'")
+    _expect_error(capsys, tmp_path, ablation.main, _args(tmp_path), "name a study")
+    _expect_error(capsys, tmp_path, ablation.main, _args(tmp_path, "vtm", "--profile", "huge"), "unknown profile")
+
+
+def test_an_unavailable_study_named_explicitly_is_an_error(capsys, tmp_path, monkeypatch):
+    monkeypatch.delitem(methods.METHOD_MODULES, "td3_vtm", raising=False)
+    _expect_error(
+        capsys,
+        tmp_path,
+        ablation.main,
+        _args(tmp_path, "sampling"),
+        "study sampling is unavailable: method td3_vtm is not registered",
+    )
+
+
+def test_results_of_another_data_set_are_refused(capsys, tmp_path):
+    runs = tmp_path / "results" / "runs"
+    key = results.RunKey("synth", "0" * 64, "smoke", "random", "default", "left", 0)
+    results.write_run(
+        runs,
+        key,
+        config={},
+        evaluation=pd.DataFrame({"k": [0], "accuracy": [1.0], "entropy": [0.0], "n_starts": [1]}),
+        curves=pd.DataFrame(),
+        policy=LinearBeliefPolicy(512.0, torch.zeros(4)),
+        provenance={"wall_time_s": {"train": 0.0, "eval": 0.0}},
+    )
+    before = sorted(path.name for path in runs.iterdir())
+    assert replicate.main(_args(tmp_path, "--method", "random")) == 2
+    err = capsys.readouterr().err.strip()
+    assert "holds results of another data set (synth-00000000 (1 runs))" in err and "\n" not in err
+    assert sorted(path.name for path in runs.iterdir()) == before
+
+
+def test_a_changed_config_is_refused_on_stored_runs(capsys, tmp_path):
+    assert replicate.main(_args(tmp_path, "--method", "cem_linear")) == 0
+    capsys.readouterr()
+    stored = sorted((tmp_path / "results" / "runs").iterdir())
+    assert replicate.main(_args(tmp_path, "--method", "cem_linear", "--set", "cem_linear.initial_std=2.0")) == 2
+    err = capsys.readouterr().err.strip()
+    assert "different method config" in err and "initial_std: stored 1.0, now 2.0" in err and "\n" not in err
+    assert sorted((tmp_path / "results" / "runs").iterdir()) == stored
+
+
+@pytest.mark.parametrize("own_budget", [True, False], ids=["training_budget", "budget-fields"])
+def test_dry_run_lists_the_grid_and_writes_nothing(capsys, tmp_path, monkeypatch, own_budget):
+    if not own_budget:  # calibrate through the budget fields, as for a method without the hook
+        monkeypatch.delattr(cem_linear, "training_budget")
+    argv = _args(tmp_path, "--method", "cem_linear", "--method", "oracle", "--seeds", "2", "--dry-run")
+    assert replicate.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "cem_linear / default" in out and "oracle / default" in out
+    assert "4 runs" in out and "0 done, 4 to do" in out and "estimated wall time:" in out
+    assert not (tmp_path / "results").exists()
+
+
+def test_calibrated_estimates_scale_with_work_and_starts(example_registered):
+    spec = build_grid([], get_profile("quick"), DatasetRef("synth", "ab" * 32), extra_runs=[("cem_linear", None)]).runs[
+        0
+    ]
+    own = replicate.Calibration(fixed_s=1.0, per_work_s=0.001, eval_s=2.0, eval_starts=1000, work_fields=None)
+    assert own.estimate(spec, test_frames=10_000) == pytest.approx(1.0 + 0.001 * 10 * 16 * 64 + 2.0 * 2000 / 1000)
+    fields = replicate.Calibration(
+        fixed_s=1.0, per_work_s=0.5, eval_s=2.0, eval_starts=1000, work_fields=("iterations",)
+    )
+    assert fields.estimate(spec, test_frames=500) == pytest.approx(1.0 + 0.5 * 10 + 2.0 * 500 / 1000)
+    assert replicate.makespan([5.0, 4.0, 3.0, 3.0, 1.0], workers=2) == 8.0
+
+
+def test_ablation_list_names_every_study_with_its_figure(capsys):
+    assert ablation.main(["--list"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in out] == list(STUDIES)
+    assert any(line.startswith("vtm") and "Fig. 8" in line for line in out)
+    assert any(line.startswith("exploration") and "PPO-DE" in line and "Fig. 7" in line for line in out)
+
+
+def test_help_explains_resumption(capsys):
+    with pytest.raises(SystemExit):
+        replicate.main(["--help"])
+    assert "resumes" in capsys.readouterr().out

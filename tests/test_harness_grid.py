@@ -1,0 +1,194 @@
+"""The harness end to end: smoke replicate, kill -9 and resume, corrupted runs, Ray."""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import methods
+from benchmarks import replicate, results
+from benchmarks.studies import get_study, resolve
+from tests.conftest import SMALL_SYNTH
+
+pytestmark = pytest.mark.usefixtures("small_synth")  # built once; the CLIs load it from the cache
+
+REPO = Path(__file__).resolve().parent.parent
+EXAMPLE = ("cem_linear", "methods.examples.cem_linear")
+SMALL = [item for name, value in SMALL_SYNTH.items() for item in ("--set", f"data.{name}={value}")]
+# A small grid of the example method (two variants) and two baselines, 3 seeds: a dozen runs.
+SMALL_GRID = [
+    "--method",
+    "cem_linear",
+    "--method",
+    "cem_linear:tie-positive",
+    "--method",
+    "random",
+    "--method",
+    "oracle",
+    "--seeds",
+    "3",
+    "--set",
+    "cem_linear.iterations=6",
+]
+# The same CLI in a fresh interpreter, with the example method registered the way a user would.
+DRIVER = (
+    "import sys, methods; methods.METHOD_MODULES.setdefault({!r}, {!r}); "
+    "from benchmarks.replicate import main; sys.exit(main(sys.argv[1:]))"
+).format(*EXAMPLE)
+
+
+@pytest.fixture(autouse=True)
+def example_registered(monkeypatch):
+    monkeypatch.setitem(methods.METHOD_MODULES, *EXAMPLE)
+
+
+def _args(results_dir: Path, *extra: str) -> list[str]:
+    return ["--profile", "smoke", "--dataset", "synth", *SMALL, "--results", str(results_dir), "--no-report", *extra]
+
+
+def _run_files(results_dir: Path) -> dict[str, dict[str, bytes]]:
+    """Every run's files except provenance (wall times differ between runs of the same key)."""
+    runs = results_dir / results.RUNS_SUBFOLDER
+    return {
+        folder.name: {
+            name: (folder / name).read_bytes() for name in results.RUN_FILES if name != results.PROVENANCE_FILE
+        }
+        for folder in results.run_folders(runs)
+    }
+
+
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (Linux /proc)."""
+    children = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        with contextlib.suppress(OSError):
+            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                children.append(int(stat.parent.name))
+    return children
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """SMALL_GRID run uninterrupted in this process (one worker)."""
+    folder = tmp_path_factory.mktemp("reference") / "results"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setitem(methods.METHOD_MODULES, *EXAMPLE)
+        assert replicate.main(_args(folder, *SMALL_GRID, "--workers", "1")) == 0
+    return folder
+
+
+def test_smoke_replicate_end_to_end(tmp_path, capsys):
+    """Every registered method's default variant, the baselines and the example, report included."""
+    report_dir = tmp_path / "report"
+    argv = _args(tmp_path / "results", "--only", "leaderboard", "--workers", "2", "--report-dir", str(report_dir))
+    argv.remove("--no-report")
+    assert replicate.main(argv) == 0
+    runs = results.load_runs(tmp_path / "results" / "runs")
+    expected = {(entry.method, entry.variant) for entry in resolve(get_study("leaderboard"))}
+    assert set(zip(runs["method"], runs["variant"], strict=True)) == expected
+    assert {"cem_linear", "oracle", "single_view", "sequential"} <= set(runs["method"])
+    assert (runs.groupby(["method", "variant"]).size() == 13).all()  # k = 0..12, one seed, one arm
+    single = runs[runs["method"] == "single_view"]
+    assert single["accuracy"].nunique() == 1  # never moves
+    assert (tmp_path / "results" / "all_runs.parquet").exists()
+    if importlib.util.find_spec("benchmarks.report") is not None:
+        assert report_dir.is_dir() and any(report_dir.iterdir())
+    # A second invocation finds everything done and trains nothing.
+    capsys.readouterr()
+    assert replicate.main([*argv, "--no-report"]) == 0
+    assert f"{runs.groupby(['method', 'variant', 'arm', 'seed']).ngroups} done, 0 to do" in capsys.readouterr().err
+
+
+def test_kill_9_at_a_random_point_then_resume_gives_the_uninterrupted_results(tmp_path, reference):
+    folder = tmp_path / "results"
+    total = len(_run_files(reference))
+    # A random point: after a random number of finished runs, plus a random fraction of a run.
+    finished_before_kill = random.randint(1, total - 4)  # at least one: the pool is up
+    delay = random.uniform(0.0, 0.2)
+    process = subprocess.Popen(
+        [sys.executable, "-c", DRIVER, *_args(folder, *SMALL_GRID, "--workers", "2")],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    runs = folder / results.RUNS_SUBFOLDER
+    try:
+        deadline = time.monotonic() + 120
+        while len(results.run_folders(runs)) < finished_before_kill and time.monotonic() < deadline:
+            assert process.poll() is None, "the grid ended before it could be killed"
+            time.sleep(0.01)
+        time.sleep(delay)
+        workers = _children(process.pid)
+        assert workers, "the driver has no worker processes to orphan"
+        os.kill(process.pid, signal.SIGKILL)  # the driver only, mid-flight, as the OOM killer would
+        process.wait()
+        deadline = time.monotonic() + 30
+        while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [pid for pid in workers if _alive(pid)], "the driver's workers outlived it"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+    where = f"killed {delay:.2f} s after {finished_before_kill} runs"
+    assert len(results.run_folders(runs)) < total, f"{where}: the grid had finished"
+    assert replicate.main(_args(folder, *SMALL_GRID, "--workers", "1")) == 0
+    assert _run_files(folder) == _run_files(reference), where
+    assert not [path for path in runs.iterdir() if path.name.startswith(results.TEMP_PREFIX)]
+
+
+def test_a_corrupted_run_folder_is_reported_and_redone(tmp_path, reference, capsys):
+    folder = tmp_path / "results"
+    shutil.copytree(reference, folder)
+    runs = folder / results.RUNS_SUBFOLDER
+    edited, partial, untouched = results.run_folders(runs)[:3]
+    (edited / results.EVALUATION_FILE).write_text("k,accuracy,entropy,n_starts\n0,1.0,0.0,256\n")
+    (partial / results.CHECKSUMS_FILE).unlink()
+    stale = runs / f"{results.TEMP_PREFIX}999999999-{untouched.name}.x"
+    stale.mkdir()
+    untouched_stamp = (untouched / results.CHECKSUMS_FILE).stat().st_mtime_ns
+    capsys.readouterr()
+    assert replicate.main(_args(folder, *SMALL_GRID, "--workers", "1")) == 0
+    err = capsys.readouterr().err
+    assert f"{edited}: {results.EVALUATION_FILE} does not match its checksum; redoing it" in err
+    assert f"{partial} is partial: no {results.CHECKSUMS_FILE}; redoing it" in err
+    assert "2 to do" in err
+    assert _run_files(folder) == _run_files(reference)
+    assert (untouched / results.CHECKSUMS_FILE).stat().st_mtime_ns == untouched_stamp
+    assert not stale.exists()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed (optional extra)")
+def test_ray_executor_on_a_local_instance_gives_the_local_results(tmp_path, reference):
+    folder = tmp_path / "results"
+    assert replicate.main(_args(folder, *SMALL_GRID, "--executor", "ray", "--workers", "2")) == 0
+    assert _run_files(folder) == _run_files(reference)
+
+
+@pytest.mark.slow
+def test_the_whole_smoke_grid(tmp_path):
+    """Every available study on the smoke profile, as CI's `replicate --profile smoke` runs it."""
+    argv = _args(tmp_path / "results", "--report-dir", str(tmp_path / "report"))
+    argv.remove("--no-report")
+    assert replicate.main(argv) == 0
+    runs = results.load_runs(tmp_path / "results" / "runs")
+    grid = replicate.plan(replicate.make_parser().parse_args(argv), list(replicate.STUDIES.values()), False)[0].grid
+    assert len(runs.groupby(list(results.KEY_FIELDS))) == len(grid.runs)
