@@ -51,3 +51,14 @@ def set_threads(n: int = 1) -> None:
     """One intra-op thread per worker process: two threads per process are 2-5x slower here
     when another process holds the other core."""
     torch.set_num_threads(n)
+
+
+def autocast(precision: str):
+    """Network arithmetic in ``precision``: "fp32" (default) or "bf16" autocast on the CPU.
+
+    bf16 runs matrix products on AMX (~4x faster at these shapes here) while the weights, the
+    optimiser state and every loss stay fp32 (autocast's master-weight scheme).
+    """
+    if precision not in ("fp32", "bf16"):
+        raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
+    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16")
