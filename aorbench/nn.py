@@ -56,8 +56,10 @@ def set_threads(n: int = 1) -> None:
 def autocast(precision: str):
     """Network arithmetic in ``precision``: "fp32" (default) or "bf16" autocast on the CPU.
 
-    bf16 runs matrix products on AMX (~4x faster at these shapes here) while the weights, the
-    optimiser state and every loss stay fp32 (autocast's master-weight scheme).
+    The weights, the optimiser state and every loss stay fp32 (autocast's master-weight scheme).
+    It pays only on CPUs with bf16 matrix units (AMX, AVX512-BF16): on the AMD EPYC development
+    machines, which have neither, a 136-512-512-1 forward and backward at batch 128 measured
+    ~10x slower in bf16 than in fp32 (benchmarks/perf/test_precision_perf.py).
     """
     if precision not in ("fp32", "bf16"):
         raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
