@@ -36,6 +36,7 @@ from aorbench.errors import ConfigError
 METHOD_MODULES: dict[str, str] = {
     "ppo_de": "methods.ppo_de",
     "sb3": "methods.sb3_peers",
+    "td3_vtm": "methods.td3_vtm",
 }
 
 

@@ -1,0 +1,488 @@
+"""TD3-VTM: TD3 with viewpoint transition management (Sun et al. 2023, Front. Neurorobot. 17:1093132).
+
+Six networks (sec. 3.5): a deterministic policy u(s; theta) (136-512-512-1, ReLU, tanh x 512), two
+critics Q(s, a; omega_j) (137-512-512-1, ReLU) and their three target copies (sec. 4.2.1). The
+viewpoint transition buffer of capacity K (sec. 3.4) stores every transition with the maximal
+priority, samples by P(i) = p_i^lambda / sum_l p_l^lambda (eq. 7) from a sum-tree, and sets the
+priorities of the sampled transitions to p_i = |delta_i| + eps (eq. 8), where delta is the
+clipped-double-Q TD error (eq. 10) of the bias-corrected TD target (eq. 12). The importance-sampling
+weight rho_i = 1 / (K P(i)) (eq. 11) multiplies the TD target (eq. 12) and the actor gradient
+(eq. 13); the critics minimise eq. 14. :func:`train` runs Algorithm 1 top to bottom.
+
+The same code, by configuration only, gives the paper's ablations (sec. 4.3.2-4.3.3) and DDPG:
+
+- ``woVTM``: no reuse: a single-use buffer hands each transition to exactly one minibatch update
+  (the N oldest unused, once N have arrived) and then discards it; no priorities, rho = 1;
+- ``woBC``: prioritized replay without bias correction (rho = 1; eq. 12 becomes eq. 10);
+- ``uniform``: uniform replay (Lin 1992), rho = 1;
+- ``ours-K1e4`` ... ``woBC-K1e6``: buffer capacity K in {1e4, 1e5, 1e6} (figure 8);
+- ``ddpg`` (E-TRPO's comparison, Lillicrap et al. 2016): one critic, no target smoothing, no
+  policy delay, uniform replay, otherwise the same hyper-parameters.
+
+Where the paper is silent the choice is a ``Config`` field, explained in :data:`INTERPRETATIONS`
+(the report's deviations section): total steps and warm-up, bootstrapping at T_max, the form of
+rho before the buffer is full, the scale of the critic's action input, the maximal priority of new
+transitions, and parallel episodes.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import torch
+from torch import nn
+
+from aorbench.env import EnvConfig
+from aorbench.nn import adam, mlp, soft_update
+from aorbench.policy import Policy, register_policy
+from aorbench.record import TrainingRecord
+from aorbench.replay import PrioritizedReplay, ReplaySample, SingleUseReplay, UniformReplay
+from methods import TrainingEnv
+
+PAPER = (
+    "Sun et al. 2023, Viewpoint planning with transition management for active object recognition "
+    "(Front. Neurorobot. 17:1093132)"
+)
+
+
+@dataclass(frozen=True)
+class Config:
+    """TD3-VTM hyper-parameters; defaults are the paper's (sec. 4.2) unless marked unstated."""
+
+    # Networks (sec. 4.2.1) ---------------------------------------------------------------------
+    hidden_sizes: tuple[int, ...] = (512, 512)
+    """Hidden layers of the policy and value networks (136-512-512-1 and 137-512-512-1, sec. 4.2.1)."""
+    critic_action_input: Literal["normalized", "joint_units"] = "normalized"
+    """Unstated: the critic's action input as move / 512 in [-1, 1], or in joint units (+-512)."""
+
+    # Viewpoint transition management (sec. 3.4, 4.2.2) -------------------------------------------
+    replay: Literal["prioritized", "uniform", "single_use"] = "prioritized"
+    """Which transitions are reused: prioritized (eq. 7-8, sec. 3.4.2), uniform (Lin 1992,
+    sec. 4.3.3), or single_use (woVTM, sec. 4.3.2: each transition in one update, then dropped)."""
+    buffer_capacity: int = 1_000_000
+    """K, the capacity of the viewpoint transition buffer (sec. 4.2.2; 1e4-1e6 in sec. 3.4.1)."""
+    priority_exponent: float = 0.6
+    """lambda of eq. 7 (sec. 4.2.2, after Schaul et al. 2016)."""
+    priority_eps: float = 0.01
+    """epsilon of eq. 8 (sec. 4.2.2)."""
+    bias_correction: Literal["capacity", "size", "per_beta", "none"] = "capacity"
+    """rho: eq. 11 with the capacity K (paper), the current size, Schaul et al.'s
+    (n P(i))^-beta / max w, or none (woBC, sec. 4.3.2: rho = 1)."""
+    per_beta: float = 0.4
+    """beta of ``bias_correction="per_beta"`` (Schaul et al. 2016's beta_0); unused otherwise."""
+
+    # Training (sec. 4.2.3, Algorithm 1) --------------------------------------------------------
+    gamma: float = 0.95
+    """Reward discount factor (sec. 4.2.3)."""
+    batch_size: int = 128
+    """N, transitions per minibatch (sec. 4.2.3)."""
+    horizon: int = 12
+    """T_max, moves per episode (sec. 4.2.3)."""
+    threshold: float | None = 0.99
+    """Episodes stop once the top belief reaches this (sec. 2, 4.2.3)."""
+    actor_lr: float = 1e-4
+    """Adam learning rate alpha of the policy network (sec. 4.2.3)."""
+    critic_lr: float = 1e-3
+    """Adam learning rate beta of both value networks (sec. 4.2.3)."""
+    exploration_noise: float = 128.0
+    """sigma_1, std of the Gaussian behaviour noise in joint units (Algorithm 1 line 5, sec. 4.2.3)."""
+    policy_noise: float = 32.0
+    """sigma_2, std of the target smoothing noise in joint units (Algorithm 1 line 11, sec. 4.2.3)."""
+    noise_clip: float = 512.0
+    """c, the smoothing noise is clipped to [-c, c] joint units (Algorithm 1 line 11, sec. 4.2.3)."""
+    policy_delay: int = 2
+    """d, one policy and target update per d critic updates (Algorithm 1 line 15, sec. 4.2.3)."""
+    tau: float = 0.01
+    """Soft target update rate (Algorithm 1 lines 18-19, sec. 4.2.3)."""
+    twin_critics: bool = True
+    """Clipped double Q with two critics (TD3, eq. 10); False: one critic (DDPG)."""
+    target_smoothing: bool = True
+    """Target policy smoothing (Algorithm 1 line 11); False for DDPG."""
+    bootstrap_at_horizon: bool = False
+    """Unstated: True treats the T_max-th move as a truncation and bootstraps from s_{t+1};
+    False ends the return there (eq. 1 sums to T). Reaching the threshold never bootstraps."""
+    total_steps: int = 20_000
+    """Unstated: transitions collected (= Algorithm 1's T, one update each). Read off a learning
+    curve of ``ours`` on the default synth data set (cross-fitted train beliefs; left arm, seed 0,
+    these networks; 3000 test starts every 2.5k transitions): test accuracy at k = T rose from
+    0.58 (2.5k) to 0.61 (7.5k) and stayed at 0.60-0.61 up to 20k, the mean over k = 1..T at
+    0.60-0.61 throughout, the training episode reward without trend after 5k (-1.3 to -1.9).
+    20k is about three times the plateau's onset; see INTERPRETATIONS."""
+    learning_starts: int = 1_000
+    """Unstated: updates begin once this many transitions are stored (Algorithm 1 samples from
+    the first transition on; a short warm-up avoids fitting the first few episodes over and over)."""
+    num_envs: int = 1
+    """Episodes advanced together; Algorithm 1 runs one (one update per transition either way)."""
+    log_every: int = 1_000
+    """Transitions between rows of the training record."""
+
+    def __post_init__(self) -> None:
+        if not self.hidden_sizes or min(self.hidden_sizes) < 1:
+            raise ValueError(f"hidden_sizes must be positive, got {self.hidden_sizes}")
+        if self.buffer_capacity < self.batch_size:
+            raise ValueError(f"buffer_capacity ({self.buffer_capacity}) must hold a batch ({self.batch_size})")
+        if self.replay == "single_use" and self.buffer_capacity < self.learning_starts + self.num_envs:
+            raise ValueError("a single-use buffer must hold learning_starts + num_envs transitions")
+        if self.replay != "prioritized" and self.bias_correction != "none":
+            raise ValueError(f"bias_correction={self.bias_correction!r} needs replay='prioritized'")
+        if self.priority_exponent < 0 or self.priority_eps <= 0:
+            raise ValueError("priority_exponent must be >= 0 and priority_eps > 0")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"gamma must lie in [0, 1], got {self.gamma}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"tau must lie in (0, 1], got {self.tau}")
+        for name in ("batch_size", "horizon", "policy_delay", "total_steps", "num_envs", "log_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.learning_starts < 0:
+            raise ValueError(f"learning_starts must be >= 0, got {self.learning_starts}")
+        for name in ("actor_lr", "critic_lr", "exploration_noise", "policy_noise", "noise_clip"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)}")
+
+    @property
+    def n_critics(self) -> int:
+        return 2 if self.twin_critics else 1
+
+
+_UNCORRECTED = {"bias_correction": "none"}
+_CAPACITIES = {"K1e4": 10_000, "K1e5": 100_000, "K1e6": 1_000_000}
+
+VARIANTS: dict[str, dict[str, Any]] = {
+    "ours": {},
+    "woVTM": {"replay": "single_use", **_UNCORRECTED},
+    "woBC": _UNCORRECTED,
+    "uniform": {"replay": "uniform", **_UNCORRECTED},
+    **{f"ours-{name}": {"buffer_capacity": k} for name, k in _CAPACITIES.items()},
+    **{f"woBC-{name}": {"buffer_capacity": k, **_UNCORRECTED} for name, k in _CAPACITIES.items()},
+    "ddpg": {
+        "twin_critics": False,
+        "target_smoothing": False,
+        "policy_delay": 1,
+        "replay": "uniform",
+        **_UNCORRECTED,
+    },
+}
+DEFAULT_VARIANT = "ours"
+
+PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
+    "smoke": {"total_steps": 300, "learning_starts": 128, "log_every": 100},
+    "quick": {"total_steps": 5_000},
+}
+
+
+INTERPRETATIONS: dict[str, str] = {
+    "total_steps": (
+        "The paper gives no number of training steps. Algorithm 1's T counts moves, one update each. On "
+        "the default synth data set (left arm, seed 0, the paper's networks) test accuracy at k = T "
+        "plateaued by 7.5k transitions (0.58 at 2.5k, 0.60-0.61 from 7.5k to 20k) and the training "
+        "reward had no trend after 5k; the default 20k is about three times the plateau's onset. One "
+        "seed, measured on a shared CPU at 30-50 ms per update: to be confirmed with more seeds."
+    ),
+    "learning_starts": (
+        "Unstated. Algorithm 1 samples N transitions from the first move on; updates here begin once "
+        "learning_starts transitions are stored, so the first minibatches are not a handful of "
+        "transitions drawn over and over. The behaviour policy is u(s) + N(0, sigma_1) throughout "
+        "(no uniform-random warm-up: Algorithm 1 has none)."
+    ),
+    "bootstrap_at_horizon": (
+        "Unstated whether the T_max-th move ends the return (eq. 1 sums rewards up to T) or is a time-limit "
+        "truncation that bootstraps from s_{t+1}. Default: it ends the return, as eq. 1 defines it. "
+        "Reaching the 0.99 threshold ends the episode and never bootstraps."
+    ),
+    "bias_correction": (
+        "Eq. 11 divides by the capacity K even while the buffer holds fewer transitions, so early in "
+        "training rho (and with it the TD target of eq. 12) is about size / K, e.g. 1e-3 after 1e3 of "
+        "K = 1e6 transitions. Kept as written by default ('capacity'); 'size' uses the current number "
+        "of stored transitions (weights average 1 under P), 'per_beta' Schaul et al.'s (n P(i))^-beta "
+        "normalised by the largest weight in the minibatch. The woBC, uniform and ddpg variants use "
+        "'none' (rho = 1)."
+    ),
+    "critic_action_input": (
+        "The critic's 137th input is the move; the paper does not say how it is scaled. Default: the "
+        "move / 512, in [-1, 1] like the actor's tanh, so that it is on the scale of the belief inputs; "
+        "'joint_units' feeds +-512 directly. The two differ only in the first layer's effective "
+        "initialisation and learning rate."
+    ),
+    "replay": (
+        "woVTM is read as 'no transition management': no buffer reuse, every transition is used in "
+        "exactly one minibatch update (the N oldest unused, as soon as N have arrived) and then "
+        "discarded, so woVTM makes 1/N as many updates as ours for the same transitions. New "
+        "transitions of the prioritized buffer enter at the running maximum of all priorities so far "
+        "(Schaul et al. 2016, Algorithm 1 line 6), p = 1 before any TD error; the exponent lambda is "
+        "applied once."
+    ),
+    "num_envs": (
+        "Algorithm 1 runs one episode at a time; num_envs episodes may advance together, with one "
+        "update per stored transition still (default 1, as in the paper)."
+    ),
+}
+
+
+def training_budget(config: Config) -> float:
+    """Training work in update-equivalents (the harness sizes runs by it): one update per stored
+    transition after the warm-up, woVTM one per N transitions; a move costs about 1/30 update."""
+    if config.replay == "single_use":
+        updates = config.total_steps / config.batch_size
+    else:
+        updates = max(config.total_steps - config.learning_starts + 1, 0)
+    return updates + config.total_steps / 30
+
+
+def training_env(config: Config) -> TrainingEnv:
+    """Continuous moves, T_max = 12 and the 0.99 threshold (sec. 4.2.3); eq. 6's strict decrease."""
+    return TrainingEnv(
+        env=EnvConfig(horizon=config.horizon, threshold=config.threshold, actions="continuous", entropy_tie="zero"),
+        num_envs=config.num_envs,
+    )
+
+
+# Equations -----------------------------------------------------------------------------------------
+def corrected_td_target(
+    reward: torch.Tensor, next_qs: torch.Tensor, terminal: torch.Tensor, gamma: float, rho: torch.Tensor
+) -> torch.Tensor:
+    """y^corr = rho (r + gamma min_j Q(s', u(s'; theta^-); omega_j^-)) (eq. 12; eq. 10's y when rho = 1).
+
+    ``next_qs`` is (n_critics, N): the min runs over the target critics (one for DDPG);
+    ``terminal`` (N,) is 1 where s' ends the return (no bootstrap).
+    """
+    return rho * (reward + gamma * (1.0 - terminal) * next_qs.min(dim=0).values)
+
+
+def td_error(target: torch.Tensor, qs: torch.Tensor) -> torch.Tensor:
+    """delta = sum_j |y - Q(s, a; omega_j)| over the critics (eq. 10; eq. 12 with y^corr)."""
+    return (target - qs).abs().sum(dim=0)
+
+
+# The learner ---------------------------------------------------------------------------------------
+class Critic(nn.Module):
+    """Q(s, a; omega): 137-512-512-1 with ReLU (sec. 4.2.1)."""
+
+    def __init__(self, obs_dim: int, hidden_sizes: tuple[int, ...], action_input_scale: float) -> None:
+        super().__init__()
+        self.net = mlp([obs_dim + 1, *hidden_sizes, 1])
+        self.action_input_scale = action_input_scale
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Q values (N,) of normalised actions (N, 1) in [-1, 1]."""
+        return self.net(torch.cat([obs, action * self.action_input_scale], dim=-1)).squeeze(-1)
+
+
+def make_actor(obs_dim: int, hidden_sizes: tuple[int, ...]) -> nn.Sequential:
+    """u(s; theta): 136-512-512-1, ReLU, tanh (sec. 4.2.1); times 512 in :class:`DeterministicPolicy`."""
+    return mlp([obs_dim, *hidden_sizes, 1], output=nn.Tanh())
+
+
+class TD3VTM:
+    """One training run of Algorithm 1: the six networks, optimisers, buffer and episode state.
+
+    Actions are kept normalised to [-1, 1] inside (the actor's tanh); the environment sees them
+    times ``action_scale`` (512 joint units, sec. 4.2.1).
+    """
+
+    def __init__(self, env: Any, config: Config, seed: int) -> None:
+        if env.action_kind != "continuous":
+            raise ValueError("TD3-VTM needs a continuous action space")
+        self.env = env
+        self.config = config
+        self.action_scale = float(env.action_high)
+        self.generator = torch.Generator().manual_seed(seed)
+        obs_dim = env.observation_dim
+        action_input_scale = self.action_scale if config.critic_action_input == "joint_units" else 1.0
+
+        # Algorithm 1 lines 1-2: networks with random parameters (seeded), targets as copies.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.actor = make_actor(obs_dim, config.hidden_sizes)
+            self.critics = nn.ModuleList(
+                Critic(obs_dim, config.hidden_sizes, action_input_scale) for _ in range(config.n_critics)
+            )
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_targets = copy.deepcopy(self.critics).requires_grad_(False)
+        self.actor_optimizer = adam(self.actor.parameters(), config.actor_lr)
+        self.critic_optimizer = adam(self.critics.parameters(), config.critic_lr)
+
+        # Algorithm 1 line 3: the viewpoint transition buffer of capacity K.
+        spec = {
+            "obs": ((obs_dim,), torch.float32),
+            "action": ((1,), torch.float32),
+            "reward": ((), torch.float32),
+            "next_obs": ((obs_dim,), torch.float32),
+            "terminal": ((), torch.float32),
+        }
+        if config.replay == "prioritized":
+            self.replay = PrioritizedReplay(
+                config.buffer_capacity,
+                spec,
+                exponent=config.priority_exponent,
+                eps=config.priority_eps,
+                weighting=config.bias_correction,
+                beta=config.per_beta,
+            )
+        elif config.replay == "uniform":
+            self.replay = UniformReplay(config.buffer_capacity, spec)
+        else:
+            self.replay = SingleUseReplay(config.buffer_capacity, spec)
+
+        self.obs = env.reset()
+        self.transitions = 0
+        self.updates = 0
+        self.episode_return = torch.zeros(env.num_envs)
+        self.finished_returns: list[torch.Tensor] = []
+        self.update_stats: list[torch.Tensor] = []  # (critic loss, mean delta, mean rho) per update
+
+    # Algorithm 1, one move of every episode and its updates ------------------------------------------
+    def iteration(self) -> None:
+        """Lines 5-6 for every running episode, then lines 7-19 once per stored transition."""
+        config, env = self.config, self.env
+        # Line 5: behaviour policy with exploration noise, a ~ u(s; theta) + N(0, sigma_1).
+        with torch.no_grad():
+            action = self.actor(self.obs)
+        noise = torch.randn(action.shape, generator=self.generator) * (config.exploration_noise / self.action_scale)
+        action = (action + noise).clamp(-1.0, 1.0)
+        step = env.step(action.squeeze(-1) * self.action_scale)
+
+        # Line 6: store the real transitions (episodes running when the move began) at p_max.
+        active = step.active
+        terminal = step.terminated if config.bootstrap_at_horizon else step.done
+        self.replay.extend(
+            {
+                "obs": self.obs[active],
+                "action": action[active],
+                "reward": step.reward[active],
+                "next_obs": step.obs[active],
+                "terminal": terminal[active].float(),
+            }
+        )
+        new = int(active.sum())
+        self.transitions += new
+        self.episode_return += step.reward
+        done = step.done
+        self.finished_returns.append(self.episode_return[done])
+        self.episode_return = torch.where(done, 0.0, self.episode_return)
+        self.obs = env.reset(mask=done | ~active)
+
+        # Lines 7-19: one update per new transition (woVTM: one per N unused transitions).
+        if self.transitions < config.learning_starts:
+            return
+        if config.replay == "single_use":
+            while self.replay.ready(config.batch_size):
+                self.update(self.replay.sample(config.batch_size, self.generator))
+        else:
+            for _ in range(new):
+                sample = self.replay.sample(config.batch_size, self.generator)  # line 8: eq. 7
+                delta = self.update(sample)
+                if config.replay == "prioritized":
+                    self.replay.update_priorities(sample.indices, delta)  # line 13: eq. 8
+
+    def critic_loss(self, batch: dict[str, torch.Tensor], rho: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Eq. 14 summed over the critics, and the corrected TD error delta^corr (eq. 12)."""
+        config = self.config
+        with torch.no_grad():
+            # Line 11: target action with smoothing, u(s'; theta^-) + clip(N(0, sigma_2), -c, c).
+            next_action = self.actor_target(batch["next_obs"])
+            if config.target_smoothing:
+                noise = torch.randn(next_action.shape, generator=self.generator) * config.policy_noise
+                noise = noise.clamp(-config.noise_clip, config.noise_clip) / self.action_scale
+                next_action = (next_action + noise).clamp(-1.0, 1.0)
+            next_qs = torch.stack([critic(batch["next_obs"], next_action) for critic in self.critic_targets])
+            target = corrected_td_target(batch["reward"], next_qs, batch["terminal"], config.gamma, rho)  # eq. 12
+        qs = torch.stack([critic(batch["obs"], batch["action"]) for critic in self.critics])
+        loss = 0.5 * (target - qs).pow(2).mean(dim=1).sum()  # eq. 14: (1 / 2N) sum_i (y^corr - Q_j)^2, j = 1, 2
+        return loss, td_error(target, qs.detach())  # eq. 12
+
+    def actor_loss(self, obs: torch.Tensor, rho: torch.Tensor) -> torch.Tensor:
+        """Minus the objective whose gradient is eq. 13: (1/N) sum_i rho_i Q(s_i, u(s_i; theta); omega_1)."""
+        return -(rho * self.critics[0](obs, self.actor(obs))).mean()
+
+    def update(self, sample: ReplaySample) -> torch.Tensor:
+        """Lines 9-19 on one minibatch; returns delta^corr for the priorities (eq. 12)."""
+        batch, rho = sample.data, sample.weights  # line 9: rho (eq. 11), 1 without correction
+        loss, delta = self.critic_loss(batch, rho)  # lines 10-12
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.critic_optimizer.step()  # line 14
+        self.updates += 1
+        if self.updates % self.config.policy_delay == 0:  # line 15
+            actor_loss = self.actor_loss(batch["obs"], rho)  # line 16: eq. 13
+            actor_params = list(self.actor.parameters())
+            for param, grad in zip(actor_params, torch.autograd.grad(actor_loss, actor_params), strict=True):
+                param.grad = grad  # gradients for theta only, none accumulate in the critics
+            self.actor_optimizer.step()
+            soft_update(self.critic_targets, self.critics, self.config.tau)  # line 18
+            soft_update(self.actor_target, self.actor, self.config.tau)  # line 19
+        self.update_stats.append(torch.stack([loss.detach(), delta.mean(), rho.mean()]))
+        return delta
+
+    # Training record -------------------------------------------------------------------------------
+    def log(self, record: TrainingRecord) -> None:
+        """One row: episode reward, critic loss, mean |TD error|, rho and priority statistics."""
+        returns = torch.cat(self.finished_returns)
+        row: dict[str, float] = {"episodes": returns.numel(), "updates": self.updates}
+        if returns.numel():
+            row["episode_reward"] = returns.mean().item()
+        if self.update_stats:
+            loss, delta, rho = torch.stack(self.update_stats).mean(dim=0).tolist()
+            row.update(critic_loss=loss, td_error=delta, rho=rho)
+        if isinstance(self.replay, PrioritizedReplay) and len(self.replay):
+            leaves = torch.from_numpy(self.replay.tree.leaves()[: len(self.replay)])
+            row.update(
+                priority_max=self.replay.max_priority,
+                priority_leaf_mean=leaves.mean().item(),
+                priority_leaf_max=leaves.max().item(),
+                priority_leaf_min=leaves.min().item(),
+            )
+        record.log(self.transitions, **row)
+        self.finished_returns.clear()
+        self.update_stats.clear()
+
+    def policy(self) -> DeterministicPolicy:
+        return DeterministicPolicy(self.env.observation_dim, self.config.hidden_sizes, self.action_scale, self.actor)
+
+
+@register_policy("td3_vtm")
+class DeterministicPolicy(Policy):
+    """a = u(s; theta) x 512 (sec. 3.5: the planned move of the trained policy network)."""
+
+    action_kind = "continuous"
+
+    def __init__(
+        self, obs_dim: int, hidden_sizes: tuple[int, ...], action_scale: float, actor: nn.Module | None = None
+    ) -> None:
+        self.obs_dim = obs_dim
+        self.hidden_sizes = tuple(hidden_sizes)
+        self.action_scale = action_scale
+        self.actor = copy.deepcopy(actor) if actor is not None else make_actor(obs_dim, self.hidden_sizes)
+        self.actor.requires_grad_(False).eval()
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, env: Any, generator: torch.Generator) -> torch.Tensor:
+        return self.actor(obs).squeeze(-1) * self.action_scale
+
+    def config_dict(self) -> dict[str, Any]:
+        return {"obs_dim": self.obs_dim, "hidden_sizes": list(self.hidden_sizes), "action_scale": self.action_scale}
+
+    def tensors(self) -> dict[str, torch.Tensor]:
+        return dict(self.actor.state_dict())
+
+    @classmethod
+    def from_saved(cls, config: dict[str, Any], tensors: dict[str, torch.Tensor]) -> DeterministicPolicy:
+        policy = cls(**config)
+        policy.actor.load_state_dict(tensors)
+        return policy
+
+
+def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> DeterministicPolicy:
+    """Algorithm 1: returns the policy network u(s; theta) after ``config.total_steps`` transitions."""
+    run = TD3VTM(env, config, seed)
+    next_log = config.log_every
+    while run.transitions < config.total_steps:  # line 4
+        before = run.transitions
+        run.iteration()  # lines 5-19
+        record.advance(run.transitions - before)
+        if run.transitions >= next_log:
+            run.log(record)
+            next_log += config.log_every
+    return run.policy()  # line 20
