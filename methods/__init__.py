@@ -37,6 +37,9 @@ METHOD_MODULES: dict[str, str] = {
     "ppo_de": "methods.ppo_de",
     "sb3": "methods.sb3_peers",
     "td3_vtm": "methods.td3_vtm",
+    "etrpo": "methods.etrpo",
+    "reps": "methods.reps",
+    "dql": "methods.dql",
 }
 
 

@@ -1,0 +1,141 @@
+"""DQL (Malmir et al. 2015): TD targets, schedules, exploration, the training loop, the policy."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from aorbench.config import replace_checked
+from aorbench.env import ViewpointPlanningVecEnv
+from aorbench.errors import ConfigError
+from aorbench.evaluate import EvalConfig, evaluate
+from aorbench.policy import load_policy, save_policy
+from aorbench.record import TrainingRecord
+from aorbench.tracks import TrackSet
+from baselines import RandomDiscrete
+from methods import dql
+
+
+def test_td_targets_on_a_hand_made_batch():
+    reward = torch.tensor([1.0, -10.0, 0.5, 3.0])
+    next_q = torch.tensor([[0.0, 2.0, 1.0], [3.0, -1.0, 0.0], [5.0, 5.0, 5.0], [-4.0, -2.0, -3.0]])
+    terminal = torch.tensor([0.0, 0.0, 1.0, 0.0])
+    target = dql.td_targets(reward, next_q, terminal, gamma=0.9)
+    # y = r + 0.9 max_a' Q(s', a'), and r alone where s' ends the return
+    torch.testing.assert_close(target, torch.tensor([1.0 + 1.8, -10.0 + 2.7, 0.5, 3.0 - 1.8]))
+
+
+def test_losses_by_hand():
+    q, y = torch.tensor([1.0, 2.0, 4.0]), torch.tensor([1.0, 0.0, 0.0])  # errors 0, 2, 4
+    assert math.isclose(float(dql.td_loss(q, y, "rmse")), math.sqrt(20 / 3), rel_tol=1e-6)  # the original's
+    assert math.isclose(float(dql.td_loss(q, y, "mse")), 20 / 3, rel_tol=1e-6)
+    assert math.isclose(float(dql.td_loss(q, y, "huber")), (0 + 1.5 + 3.5) / 3, rel_tol=1e-6)
+
+
+def test_schedules_of_the_original():
+    config = dql.Config()
+    assert config.epsilon_anneal_iterations == 20_000 and config.lr_step_iterations == 5_000
+    assert [config.epsilon(i) for i in (0, 10_000, 20_000, 30_000)] == pytest.approx([1.0, 0.55, 0.1, 0.1])
+    assert [config.learning_rate(i) for i in (1, 4_999, 5_000, 10_000, 19_999)] == pytest.approx(
+        [0.01, 0.01, 0.001, 1e-4, 1e-4]  # x0.1 every 5,000, floored at 1e-4
+    )
+    short = dql.Config(iterations=400)  # a shorter budget keeps the shapes
+    assert short.epsilon(400) == pytest.approx(0.1) and short.learning_rate(100) == pytest.approx(0.001)
+
+
+def test_epsilon_greedy():
+    q = torch.tensor([[0.0, 3.0, 1.0]]).repeat(2000, 1)
+    generator = torch.Generator().manual_seed(0)
+    assert torch.equal(dql.epsilon_greedy(q, 0.0, generator), torch.ones(2000, dtype=torch.int64))
+    explored = dql.epsilon_greedy(q, 0.3, generator)
+    # greedy with probability 0.7 + 0.3 / 3, each other action 0.3 / 3
+    assert abs(float((explored == 1).float().mean()) - 0.8) < 0.03
+    assert set(dql.epsilon_greedy(q, 1.0, generator).tolist()) == {0, 1, 2}
+
+
+def test_training_env_is_the_originals():
+    setup = dql.training_env(dql.Config())
+    assert setup.num_envs == 128 and setup.env.horizon == 5 and setup.env.actions == "discrete"
+    assert setup.env.reward == "margin" and setup.env.margin_scale == 10.0
+    assert dql.training_env(replace_checked(dql.Config(), dql.VARIANTS["entropy-reward"])).env.reward == "entropy"
+
+
+def short_train(tracks: TrackSet, seed: int = 0, **overrides) -> tuple[dql.EpsilonGreedyPolicy, TrainingRecord]:
+    tiny = {"hidden_sizes": (32, 32), "num_envs": 16, "batch_size": 16, "iterations": 40, "learning_starts": 32}
+    config = replace_checked(dql.Config(), {**tiny, "log_every": 20, "target_update_every": 10, **overrides})
+    setup = dql.training_env(config)
+    env = ViewpointPlanningVecEnv(tracks, setup.env, num_envs=setup.num_envs, seed=seed)
+    record = TrainingRecord()
+    return dql.train(env, config, seed, record), record
+
+
+def test_one_seed_gives_identical_runs(three_class_tracks):
+    first, first_record = short_train(three_class_tracks, seed=3)
+    second, second_record = short_train(three_class_tracks, seed=3)
+    other, _ = short_train(three_class_tracks, seed=4)
+    assert first_record.rows == second_record.rows
+    assert [row["step"] for row in first_record.rows] == [20, 40]
+    assert {"epsilon", "lr", "episode_return", "loss"} <= set(first_record.rows[-1])
+    for name, tensor in first.tensors().items():
+        assert torch.equal(tensor, second.tensors()[name])
+    assert not all(torch.equal(t, other.tensors()[n]) for n, t in first.tensors().items())
+
+
+def test_no_update_before_learning_starts(three_class_tracks):
+    untrained, record = short_train(three_class_tracks, learning_starts=10_000, buffer_capacity=10_000)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(0)
+        initial = dql.make_q_network(3, (32, 32), 10)
+    for name, tensor in initial.state_dict().items():
+        assert torch.equal(tensor, untrained.tensors()[name])
+    assert "loss" not in record.rows[-1]
+
+
+def test_policy_is_epsilon_greedy_on_q_and_round_trips_through_a_file(three_class_tracks, tmp_path):
+    policy, _ = short_train(three_class_tracks, test_epsilon=0.0)
+    obs = three_class_tracks.log_beliefs.exp()
+    generator = torch.Generator().manual_seed(0)
+    actions = policy.act(obs, None, generator)
+    assert torch.equal(actions, policy.q(obs).argmax(dim=1))
+    save_policy(policy, tmp_path / "policy.pt")
+    loaded = load_policy(tmp_path / "policy.pt")
+    assert loaded.epsilon == 0.0 and torch.equal(loaded.act(obs, None, generator), actions)
+    assert dql.Config().test_epsilon == 0.1  # the original explores at test time too
+
+
+def test_bad_config_values_are_named():
+    with pytest.raises(ConfigError, match="gamma"):
+        replace_checked(dql.Config(), {"gamma": 1.0})
+    with pytest.raises(ConfigError, match="lr_floor"):
+        replace_checked(dql.Config(), {"lr_floor": 0.1})
+    with pytest.raises(ConfigError, match="buffer_capacity"):
+        replace_checked(dql.Config(), {"buffer_capacity": 64})
+
+
+def test_variants_and_budgets_resolve_to_valid_configs():
+    for overrides in [*dql.VARIANTS.values(), *dql.PROFILE_BUDGETS.values()]:
+        replace_checked(dql.Config(), overrides)
+    assert dql.DEFAULT_VARIANT == "original"
+
+
+def test_short_training_on_synth_beats_the_random_baseline(small_synth):
+    """A real learning check at CI size (~25 s): 1,500 iterations of 64 episodes and minibatches of
+    64 (the original: 20,000 of 128). At this budget the original's step-size schedule ends before
+    the Q values have their scale, so the check keeps lr = 0.01 and ends the return at the fifth
+    move; evaluated over its 5 moves with epsilon = 0.1 as in the original, against the random
+    discrete baseline and the network before training."""
+    train_tracks = TrackSet.from_dataset(small_synth, "left", "train")
+    test_tracks = TrackSet.from_dataset(small_synth, "left", "test")
+    ci = {"hidden_sizes": (512, 512), "num_envs": 64, "batch_size": 64, "learning_starts": 1280}
+    policy, _ = short_train(
+        train_tracks, **ci, iterations=1500, lr_step_fraction=1.0, bootstrap_at_horizon=False,
+        target_update_every=200, log_every=500,
+    )
+    untrained, _ = short_train(train_tracks, **ci, iterations=1)
+    protocol = EvalConfig(horizon=5)
+    learned = evaluate(policy, test_tracks, protocol).table.accuracy.iloc[-1]
+    before = evaluate(untrained, test_tracks, protocol).table.accuracy.iloc[-1]
+    random = evaluate(RandomDiscrete(), test_tracks, protocol).table.accuracy.iloc[-1]
+    assert learned > max(random, before) + 0.02, (learned, random, before)
