@@ -1,0 +1,578 @@
+"""The claims of DESIGN.md section 6, as data, and their evaluation on stored results.
+
+A :class:`Claim` is a sentence of one paper (with the figure it rests on) and the comparisons
+that test it. A :class:`Comparison` is a contrast of configuration means of one per-run
+:class:`Statistic` (e.g. TD3-VTM's mean accuracy over k = 1..T minus TRPO's) with a
+:class:`~benchmarks.stats.Direction`; :func:`evaluate_claims` gives, per claim and arm, each
+comparison's estimate, its bootstrap CI and a verdict by :data:`~benchmarks.stats.VERDICT_RULES`.
+Accuracy claims are tested on two statistics: the mean accuracy over k = 1..T, which decides the
+verdict (the primary statistic), and the accuracy at k = T, shown beside it. A claim is
+evaluated on every arm the results hold; a comparison whose runs are missing is "not run" and
+names them.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from benchmarks import catalog
+from benchmarks.stats import Direction, Estimate, Verdict, combine, contrast, verdict
+from benchmarks.studies import STUDIES, ResolvedEntry
+
+NON_INFERIORITY_MARGIN = 0.01
+"""How much lower accuracy (absolute) "A >= B" tolerates: one percentage point."""
+EXPLOSION_FACTOR = 10.0
+"""sigma-bar "explodes" if it ends above this multiple of its first logged value."""
+INSIDE_BOUNDS_FRACTION = 0.8
+"""sigma-bar is "kept inside its bounds" if at least this fraction of logged iterations are."""
+
+
+def resolve_variant(method: str, variant: str | None) -> str:
+    """``variant``, or for None the method's default variant (the paper's own configuration);
+    a method that is not registered gets the baselines' ``default``."""
+    if variant is not None:
+        return variant
+    if catalog.is_available(method):
+        return catalog.get_entry(method).default_variant
+    return catalog.BASELINE_VARIANT
+
+
+@dataclass(frozen=True)
+class Group:
+    """One configuration: a (method, variant) and the name the claim gives it."""
+
+    method: str
+    variant: str | None
+    """None: the method's default variant (:func:`resolve_variant`)."""
+    label: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.method}/{resolve_variant(self.method, self.variant)}"
+
+    def resolved(self) -> Group:
+        return dataclasses.replace(self, variant=resolve_variant(self.method, self.variant))
+
+
+# Statistics ---------------------------------------------------------------------------------------
+class Statistic(abc.ABC):
+    """A number per run (seed), computed from its evaluation table or its training curves."""
+
+    uses_horizon: bool = False
+    """Whether the statistic depends on T, the last k of the runs compared."""
+
+    @abc.abstractmethod
+    def describe(self) -> str:
+        """What the number is, for the claims table."""
+
+    def curve_metrics(self) -> tuple[str, ...]:
+        """The training-curve columns it reads (none for evaluation statistics)."""
+        return ()
+
+    @abc.abstractmethod
+    def per_seed(self, tables: ResultTables, group: Group, arm: str, horizon: int) -> tuple[np.ndarray, str | None]:
+        """(values over seeds, sorted by seed; why it cannot be computed, or None)."""
+
+
+@dataclass(frozen=True)
+class Accuracy(Statistic):
+    """Mean accuracy over k = first_k..last_k; None stands for T (the last k of every run compared)."""
+
+    first_k: int | None = 1
+    last_k: int | None = None
+    uses_horizon = True
+
+    def describe(self) -> str:
+        first = "T" if self.first_k is None else str(self.first_k)
+        last = "T" if self.last_k is None else str(self.last_k)
+        return f"accuracy at k = {last}" if first == last else f"mean accuracy over k = {first}..{last}"
+
+    def per_seed(self, tables: ResultTables, group: Group, arm: str, horizon: int) -> tuple[np.ndarray, str | None]:
+        runs = tables.runs_of(group, arm)
+        first = horizon if self.first_k is None else self.first_k
+        last = horizon if self.last_k is None else self.last_k
+        window = runs[(runs["k"] >= first) & (runs["k"] <= last)]
+        return window.groupby("seed")["accuracy"].mean().sort_index().to_numpy(), None
+
+
+def _curve(
+    tables: ResultTables, group: Group, arm: str, metrics: Sequence[str]
+) -> tuple[dict[int, pd.DataFrame], str | None]:
+    """Per seed, the training curve restricted to ``metrics`` (rows logging all of them)."""
+    curves = tables.curves_of(group, arm)
+    lacking = [metric for metric in metrics if not curves or any(metric not in frame for frame in curves.values())]
+    if lacking:
+        return {}, f"{group.name} ({arm}) curves lack {', '.join(lacking)}"
+    per_seed = {seed: curves[seed].loc[:, list(metrics)].dropna() for seed in sorted(curves)}
+    empty = [seed for seed, frame in per_seed.items() if frame.empty]
+    if empty:
+        return {}, f"{group.name} ({arm}) seed {empty[0]} logs no row with all of {', '.join(metrics)}"
+    return per_seed, None
+
+
+@dataclass(frozen=True)
+class CurveChange(Statistic):
+    """Mean of ``metric`` over the last ``fraction`` of logged rows minus over the first ``fraction``."""
+
+    metric: str
+    fraction: float = 0.2
+
+    def curve_metrics(self) -> tuple[str, ...]:
+        return (self.metric,)
+
+    def describe(self) -> str:
+        share = f"{self.fraction:.0%}"
+        return f"{self.metric}: mean over the last {share} of training minus over the first {share}"
+
+    def per_seed(self, tables: ResultTables, group: Group, arm: str, horizon: int) -> tuple[np.ndarray, str | None]:
+        curves, missing = _curve(tables, group, arm, [self.metric])
+        if missing:
+            return np.empty(0), missing
+        values = []
+        for seed in sorted(curves):
+            series = curves[seed][self.metric].to_numpy()
+            width = max(1, math.ceil(self.fraction * series.size))
+            values.append(series[-width:].mean() - series[:width].mean())
+        return np.asarray(values), None
+
+
+@dataclass(frozen=True)
+class CurveLogRatio(Statistic):
+    """log(``metric`` at the first row at or past ``at_fraction`` of training / its first logged value)."""
+
+    metric: str
+    at_fraction: float
+
+    def curve_metrics(self) -> tuple[str, ...]:
+        return (self.metric,)
+
+    def describe(self) -> str:
+        where = "the end" if self.at_fraction >= 1.0 else f"{self.at_fraction:.0%} of training"
+        return f"log({self.metric} at {where} / {self.metric} at the start)"
+
+    def per_seed(self, tables: ResultTables, group: Group, arm: str, horizon: int) -> tuple[np.ndarray, str | None]:
+        curves, missing = _curve(tables, group, arm, [self.metric])
+        if missing:
+            return np.empty(0), missing
+        values = []
+        for seed in sorted(curves):
+            series = curves[seed][self.metric]
+            steps = series.index.to_numpy()
+            target = steps[0] + self.at_fraction * (steps[-1] - steps[0])
+            later = series[steps >= target - 1e-9]
+            if series.iloc[0] <= 0 or later.iloc[0] <= 0:
+                return np.empty(0), f"{group.name} ({arm}) seed {seed}: {self.metric} is not positive"
+            values.append(math.log(later.iloc[0] / series.iloc[0]))
+        return np.asarray(values), None
+
+
+@dataclass(frozen=True)
+class FractionInsideBounds(Statistic):
+    """Fraction of logged rows with ``low <= metric <= high``, counted from the first row inside
+    the bounds (the climb into the first stage is excluded) and over rows whose upper bound is
+    positive (a bound below zero cannot hold a standard deviation)."""
+
+    metric: str
+    low: str
+    high: str
+
+    def curve_metrics(self) -> tuple[str, ...]:
+        return (self.metric, self.low, self.high)
+
+    def describe(self) -> str:
+        bounds = f"{self.low} <= {self.metric} <= {self.high}"
+        return f"fraction of iterations with {bounds} (after first entry; {self.high} > 0)"
+
+    def per_seed(self, tables: ResultTables, group: Group, arm: str, horizon: int) -> tuple[np.ndarray, str | None]:
+        curves, missing = _curve(tables, group, arm, [self.metric, self.low, self.high])
+        if missing:
+            return np.empty(0), missing
+        values = []
+        for seed in sorted(curves):
+            frame = curves[seed]
+            frame = frame[frame[self.high] > 0]
+            inside = ((frame[self.metric] >= frame[self.low]) & (frame[self.metric] <= frame[self.high])).to_numpy()
+            if not inside.any():
+                values.append(0.0)
+                continue
+            values.append(float(inside[int(inside.argmax()) :].mean()))
+        return np.asarray(values), None
+
+
+ACCURACY_STATISTICS: tuple[Statistic, ...] = (Accuracy(1, None), Accuracy(None, None))
+"""Mean accuracy over k = 1..T (primary: decides the verdict) and accuracy at k = T."""
+
+
+# Comparisons and claims ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Comparison:
+    """``sum_i weight_i * mean(statistic of group_i) - reference`` compared with 0 by ``direction``."""
+
+    label: str
+    terms: tuple[tuple[Group, float], ...]
+    direction: Direction
+    reference: float = 0.0
+    margin: float = 0.0
+    """Tolerance of :attr:`Direction.AT_LEAST`."""
+
+    @property
+    def groups(self) -> tuple[Group, ...]:
+        return tuple(group for group, _ in self.terms)
+
+
+def greater(a: Group, b: Group) -> Comparison:
+    """A > B."""
+    return Comparison(f"{a.label} > {b.label}", ((a, 1.0), (b, -1.0)), Direction.GREATER)
+
+
+def at_least(a: Group, b: Group, margin: float = NON_INFERIORITY_MARGIN) -> Comparison:
+    """A >= B, within ``margin``."""
+    return Comparison(f"{a.label} >= {b.label}", ((a, 1.0), (b, -1.0)), Direction.AT_LEAST, margin=margin)
+
+
+def gap_grows(a_small: Group, b_small: Group, a_large: Group, b_large: Group) -> Comparison:
+    """(A - B) in the large setting exceeds (A - B) in the small one."""
+    return Comparison(
+        f"({a_large.label} - {b_large.label}) > ({a_small.label} - {b_small.label})",
+        ((a_large, 1.0), (b_large, -1.0), (a_small, -1.0), (b_small, 1.0)),
+        Direction.GREATER,
+    )
+
+
+def one_group(group: Group, direction: Direction, reference: float, label: str) -> Comparison:
+    """The statistic of one configuration against a fixed reference."""
+    return Comparison(label, ((group, 1.0),), direction, reference=reference)
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of a paper and the comparisons that test it."""
+
+    id: str
+    figure: str
+    """The paper figure the claim rests on, e.g. "TD3-VTM Fig. 5"."""
+    statement: str
+    comparisons: tuple[Comparison, ...]
+    statistics: tuple[Statistic, ...] = ACCURACY_STATISTICS
+    """The first decides the verdict; the others are shown beside it."""
+
+    @property
+    def groups(self) -> tuple[Group, ...]:
+        seen: dict[Group, None] = {}
+        for comparison in self.comparisons:
+            seen.update(dict.fromkeys(comparison.groups))
+        return tuple(seen)
+
+    @property
+    def curve_metrics(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(metric for statistic in self.statistics for metric in statistic.curve_metrics()))
+
+
+def _g(method: str, variant: str, label: str) -> Group:
+    return Group(method, variant, label)
+
+
+SINGLE_VIEW = _g("single_view", None, "single view")
+RANDOM = _g("random", None, "random")
+RANDOM_DISCRETE = _g("random_discrete", None, "random (discrete)")
+SEQUENTIAL = _g("sequential", None, "sequential")
+DQL = _g("dql", None, "DQL")
+REPS = _g("reps", None, "REPS")
+ETRPO = _g("etrpo", None, "E-TRPO")
+TRPO = _g("etrpo", None, "TRPO")
+DDPG = _g("td3_vtm", "ddpg", "DDPG")
+TD3_VTM = _g("td3_vtm", "ours", "TD3-VTM")
+WO_BC = _g("td3_vtm", "woBC", "woBC")
+WO_VTM = _g("td3_vtm", "woVTM", "woVTM")
+UNIFORM = _g("td3_vtm", "uniform", "uniform replay")
+OURS_K = {k: _g("td3_vtm", f"ours-K{k}", f"Ours(K={k})") for k in ("1e4", "1e5", "1e6")}
+WO_BC_K = {k: _g("td3_vtm", f"woBC-K{k}", f"woBC(K={k})") for k in ("1e4", "1e5", "1e6")}
+PPO_DE = _g("ppo_de", "full", "PPO-DE")
+PPO_ABLATIONS = tuple(
+    _g("ppo_de", variant, variant)
+    for variant in ("BL(sigma=0.1)", "BL(sigma=100)", "BL+SSDN", "BL+SSDN+ER(c=0.03)", "BL+SSDN+ER(c=0.3)")
+)
+PPO_ER_03 = PPO_ABLATIONS[-1]
+ILDDE = _g("ppo_de", "ILDDE", "ILDDE")
+ADAPTIVE_C = _g("ppo_de", "full", "adaptive c")
+
+
+def _ppo_c(c: str) -> Group:
+    return _g("ppo_de", f"c={c}", f"c = {c}")
+
+
+SIGMA = STUDIES["entropy"].curve_metric
+"""The PPO-DE curve column of sigma-bar (PPO fig. 3's study)."""
+SIGMA_BOUNDS = ("sigma_low", "sigma_high")
+"""The PPO-DE curve columns of sigma_L(t) and sigma_H(t) (eq. 8)."""
+SIGMA_EARLY = CurveLogRatio(SIGMA, at_fraction=0.2)
+SIGMA_END = CurveLogRatio(SIGMA, at_fraction=1.0)
+ETRPO_REWARD = STUDIES["etrpo-reward"].curve_metric
+"""The E-TRPO curve column of the average reward per episode (E-TRPO fig. 2's study)."""
+
+CLAIMS: tuple[Claim, ...] = (
+    Claim(
+        "td3-fig5-planning",
+        "TD3-VTM Fig. 5",
+        "Viewpoint planning of any kind beats single-view recognition",
+        tuple(greater(group, SINGLE_VIEW) for group in (RANDOM, SEQUENTIAL, DQL, TRPO, TD3_VTM)),
+    ),
+    Claim(
+        "td3-fig5-purposeful",
+        "TD3-VTM Fig. 5",
+        "Purposeful planning (DQL, TRPO, TD3-VTM) beats blind planning (random, sequential)",
+        tuple(greater(a, b) for a in (DQL, TRPO, TD3_VTM) for b in (RANDOM, SEQUENTIAL)),
+    ),
+    Claim(
+        "td3-fig5-continuous",
+        "TD3-VTM Fig. 5",
+        "Continuous planning (TRPO, TD3-VTM) beats discrete planning (DQL)",
+        (greater(TRPO, DQL), greater(TD3_VTM, DQL)),
+    ),
+    Claim("td3-fig5-ours", "TD3-VTM Fig. 5", "TD3-VTM beats TRPO", (greater(TD3_VTM, TRPO),)),
+    Claim(
+        "td3-fig8-order",
+        "TD3-VTM Fig. 8",
+        "Ours > woBC > woVTM",
+        (greater(TD3_VTM, WO_BC), greater(WO_BC, WO_VTM)),
+    ),
+    Claim(
+        "td3-fig8-gap",
+        "TD3-VTM Fig. 8",
+        "The gap between Ours and woBC grows with the buffer capacity K",
+        (
+            gap_grows(OURS_K["1e4"], WO_BC_K["1e4"], OURS_K["1e5"], WO_BC_K["1e5"]),
+            gap_grows(OURS_K["1e5"], WO_BC_K["1e5"], OURS_K["1e6"], WO_BC_K["1e6"]),
+        ),
+    ),
+    Claim("td3-fig9", "TD3-VTM Fig. 9", "Prioritized sampling beats uniform sampling", (greater(TD3_VTM, UNIFORM),)),
+    Claim(
+        "ppo-fig3-shrink",
+        "PPO-DE Fig. 3",
+        "With c = 0, sigma-bar shrinks early in training",
+        (one_group(_ppo_c("0"), Direction.LESS, 0.0, "sigma-bar(20%) / sigma-bar(0) of c = 0 < 1"),),
+        statistics=(SIGMA_EARLY,),
+    ),
+    Claim(
+        "ppo-fig3-small-c",
+        "PPO-DE Fig. 3",
+        "A constant c <= 0.03 does not prevent the early shrinkage",
+        (one_group(_ppo_c("0.03"), Direction.LESS, 0.0, "sigma-bar(20%) / sigma-bar(0) of c = 0.03 < 1"),),
+        statistics=(SIGMA_EARLY,),
+    ),
+    Claim(
+        "ppo-fig3-explode",
+        "PPO-DE Fig. 3",
+        f"A constant c > 0.03 makes sigma-bar explode (end above {EXPLOSION_FACTOR:g}x its start)",
+        tuple(
+            one_group(
+                _ppo_c(c),
+                Direction.GREATER,
+                math.log(EXPLOSION_FACTOR),
+                f"sigma-bar(end) / sigma-bar(0) of c = {c} > {EXPLOSION_FACTOR:g}",
+            )
+            for c in ("0.04", "0.05", "0.1", "0.3", "0.5")
+        ),
+        statistics=(SIGMA_END,),
+    ),
+    Claim(
+        "ppo-fig3-adaptive",
+        "PPO-DE Fig. 3",
+        f"Adaptive c keeps sigma-bar inside its bounds (at least {INSIDE_BOUNDS_FRACTION:.0%} of iterations)",
+        (
+            one_group(
+                ADAPTIVE_C,
+                Direction.GREATER,
+                INSIDE_BOUNDS_FRACTION,
+                f"fraction inside [sigma_L, sigma_H] of adaptive c > {INSIDE_BOUNDS_FRACTION:g}",
+            ),
+        ),
+        statistics=(FractionInsideBounds(SIGMA, *SIGMA_BOUNDS),),
+    ),
+    Claim(
+        "ppo-fig7-full",
+        "PPO-DE Fig. 7",
+        "The full scheme beats every ablation",
+        tuple(greater(PPO_DE, ablation) for ablation in PPO_ABLATIONS),
+    ),
+    Claim(
+        "ppo-fig7-worst",
+        "PPO-DE Fig. 7",
+        "BL+SSDN+ER(c=0.3) is the worst ablation",
+        tuple(greater(ablation, PPO_ER_03) for ablation in PPO_ABLATIONS[:-1]),
+    ),
+    Claim("ppo-fig8", "PPO-DE Fig. 8", "Dynamic exploration beats ILDDE", (greater(PPO_DE, ILDDE),)),
+    Claim(
+        "ppo-fig9",
+        "PPO-DE Fig. 9",
+        "PPO-DE > E-TRPO > DQL > random, sequential",
+        (greater(PPO_DE, ETRPO), greater(ETRPO, DQL), greater(DQL, RANDOM_DISCRETE), greater(DQL, SEQUENTIAL)),
+    ),
+    Claim(
+        "etrpo-fig2",
+        "E-TRPO Fig. 2",
+        "The average reward rises over training",
+        (one_group(ETRPO, Direction.GREATER, 0.0, "late - early average reward of E-TRPO > 0"),),
+        statistics=(CurveChange(ETRPO_REWARD),),
+    ),
+    Claim(
+        "etrpo-fig3-best",
+        "E-TRPO Fig. 3",
+        "E-TRPO is at least as good as DQL, REPS, DDPG, random and sequential",
+        tuple(at_least(ETRPO, other) for other in (DQL, REPS, DDPG, RANDOM, SEQUENTIAL)),
+    ),
+    Claim(
+        "etrpo-fig3-sequential",
+        "E-TRPO Fig. 3",
+        "Sequential is the poorest strategy",
+        tuple(greater(other, SEQUENTIAL) for other in (ETRPO, DQL, REPS, DDPG, RANDOM)),
+    ),
+)
+
+
+# Evaluation ---------------------------------------------------------------------------------------
+CurvesByRun = dict[tuple[str, str, str], dict[int, pd.DataFrame]]
+"""(method, variant, arm) -> seed -> that run's training curve (index: step; one column per metric)."""
+
+
+@dataclass(frozen=True)
+class ResultTables:
+    """The runs of one data set and profile: the :func:`~benchmarks.results.load_runs` table (one
+    row per run and k) and each run's training curve, wide (:meth:`from_long` takes the long form
+    of :func:`~benchmarks.results.load_curves`)."""
+
+    runs: pd.DataFrame
+    curves: CurvesByRun
+    _runs_by: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        by = {key: frame for key, frame in self.runs.groupby(["method", "variant", "arm"], sort=False)}
+        object.__setattr__(self, "_runs_by", by)
+
+    @classmethod
+    def from_long(cls, runs: pd.DataFrame, curves: pd.DataFrame) -> ResultTables:
+        """From long curves (columns method, variant, arm, seed, step, metric, value)."""
+        wide: CurvesByRun = {}
+        for (method, variant, arm, seed), frame in curves.groupby(["method", "variant", "arm", "seed"], sort=True):
+            table = frame.pivot_table(index="step", columns="metric", values="value", aggfunc="first")
+            wide.setdefault((method, variant, arm), {})[int(seed)] = table.rename_axis(columns=None)
+        return cls(runs, wide)
+
+    def runs_of(self, config: Group | ResolvedEntry, arm: str) -> pd.DataFrame:
+        """Rows of one resolved configuration (anything with ``method`` and ``variant``) on ``arm``."""
+        return self._runs_by.get((config.method, config.variant, arm), self.runs.iloc[:0])
+
+    def curves_of(self, config: Group | ResolvedEntry, arm: str) -> dict[int, pd.DataFrame]:
+        """Seed -> training curve of one resolved configuration on ``arm`` ({} if none is stored)."""
+        return self.curves.get((config.method, config.variant, arm), {})
+
+    @property
+    def arms(self) -> list[str]:
+        return sorted(set(self.runs["arm"]))
+
+
+@dataclass(frozen=True)
+class ComparisonResult:
+    """One comparison of one claim on one arm, for one statistic."""
+
+    comparison: Comparison
+    statistic: str
+    primary: bool
+    """True for the statistic that decides the claim's verdict."""
+    horizon: int | None
+    """T: the last k every compared run evaluated; None for statistics that do not use it or when not run."""
+    seeds: tuple[int, ...]
+    """Seeds per group, in the order of ``comparison.terms``."""
+    means: tuple[float, ...]
+    """Mean of the statistic over seeds, per group (NaN if not run)."""
+    estimate: Estimate | None
+    """None if not run."""
+    verdict: Verdict
+    missing: tuple[str, ...]
+    """Why it is not run: missing runs or curve columns."""
+
+
+@dataclass(frozen=True)
+class ClaimResult:
+    """One claim on one arm: its verdict (from the primary statistic) and every comparison."""
+
+    claim: Claim
+    arm: str
+    verdict: Verdict
+    comparisons: tuple[ComparisonResult, ...]
+
+    @property
+    def missing(self) -> tuple[str, ...]:
+        seen: dict[str, None] = {}
+        for result in self.comparisons:
+            seen.update(dict.fromkeys(result.missing))
+        return tuple(seen)
+
+
+def _evaluate_comparison(
+    tables: ResultTables, comparison: Comparison, statistic: Statistic, primary: bool, arm: str
+) -> ComparisonResult:
+    stored = [tables.runs_of(group, arm) for group in comparison.groups]
+    seeds = tuple(runs["seed"].nunique() for runs in stored)
+    missing = tuple(
+        f"{group.name} ({arm})" for group, runs in zip(comparison.groups, stored, strict=True) if runs.empty
+    )
+    not_run = (math.nan,) * len(stored)
+    if missing:
+        return ComparisonResult(
+            comparison, statistic.describe(), primary, None, seeds, not_run, None, Verdict.NOT_RUN, missing
+        )
+    last_k = int(min(runs["k"].max() for runs in stored))
+    horizon = last_k if statistic.uses_horizon else None
+    computed = [statistic.per_seed(tables, group, arm, last_k) for group in comparison.groups]
+    reasons = tuple(reason for _, reason in computed if reason)
+    if reasons:
+        return ComparisonResult(
+            comparison, statistic.describe(), primary, horizon, seeds, not_run, None, Verdict.NOT_RUN, reasons
+        )
+    samples = [values for values, _ in computed]
+    estimate = contrast(samples, [weight for _, weight in comparison.terms], comparison.reference)
+    return ComparisonResult(
+        comparison=comparison,
+        statistic=statistic.describe(),
+        primary=primary,
+        horizon=horizon,
+        seeds=tuple(len(values) for values in samples),
+        means=tuple(float(values.mean()) for values in samples),
+        estimate=estimate,
+        verdict=verdict(comparison.direction, estimate, comparison.margin),
+        missing=(),
+    )
+
+
+def evaluate_claims(
+    tables: ResultTables, claims: Iterable[Claim] = CLAIMS, arms: Sequence[str] | None = None
+) -> list[ClaimResult]:
+    """Every claim on every arm (default: the arms the results hold), in claim order."""
+    results = []
+    for claim in claims:
+        claim = dataclasses.replace(
+            claim,
+            comparisons=tuple(
+                dataclasses.replace(
+                    comparison, terms=tuple((group.resolved(), weight) for group, weight in comparison.terms)
+                )
+                for comparison in claim.comparisons
+            ),
+        )
+        for arm in tables.arms if arms is None else arms:
+            comparisons = tuple(
+                _evaluate_comparison(tables, comparison, statistic, index == 0, arm)
+                for comparison in claim.comparisons
+                for index, statistic in enumerate(claim.statistics)
+            )
+            decisive = [result.verdict for result in comparisons if result.primary]
+            results.append(ClaimResult(claim, arm, combine(decisive), comparisons))
+    return results

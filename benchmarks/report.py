@@ -1,0 +1,644 @@
+"""Rebuild every table, figure and the report from stored results alone, without training.
+
+    python -m benchmarks.report [--results DIR] [--out DIR] [--profile NAME] [--germs-dir PATH]
+
+reads the run folders of ``DIR/runs`` (default ``results/runs``; every folder verified against its
+checksums), keeps one profile (default: the largest one stored), and writes into ``--out``
+(default ``paper_tables/``):
+
+- ``report.html``: one self-contained page (figures embedded), readable offline;
+- ``report.md``: the same report in Markdown, with the figures beside it;
+- ``figures/<study>.png|.svg|.csv``: every paper figure and the numbers it plots;
+- ``tables/<name>.md|.csv|.tex``: every table (leaderboard, claims, data set, hyper-parameters,
+  deviations, provenance, cost, performance).
+
+Studies whose runs are missing are listed as not run, with the command that produces them.
+Nothing is written when the input is bad (no results, results of several data sets, a corrupt run
+folder, an unknown profile): a one-line error and exit status 2. The same results give the same
+bytes: no dates or paths in the output, fixed bootstrap seeds and figure metadata.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import html
+import io
+import json
+import logging
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+import methods
+from aorbench.config import config_from_dict
+from aorbench.errors import AorError, DataError, cli_entry
+from aorbench.evaluate import EvalConfig
+from aorbench.tracks import TrackSet
+from benchmarks import catalog, figures, results, tables
+from benchmarks.claims import CLAIMS, CurvesByRun, ResultTables, evaluate_claims
+from benchmarks.figures import FigureOutput
+from benchmarks.profiles import PROFILES
+from benchmarks.studies import STUDIES, Study
+from benchmarks.tables import Table
+from data.germs import load_germs
+from data.rendered_report import contact_sheet
+from data.store import BeliefDataset, cache_root, load
+
+DEFAULT_OUT = Path("paper_tables")
+BENCH_SUBFOLDER = "bench"
+OUTPUTS = ("report.html", "report.md", "figures", "tables")
+"""What a build owns inside the output folder (replaced as a whole; anything else is left)."""
+PAPER_ORDER = tuple(dict.fromkeys(study.paper for study in STUDIES.values()))
+
+
+# The document: blocks rendered to Markdown and to HTML ---------------------------------------------
+@dataclass(frozen=True)
+class Heading:
+    level: int
+    text: str
+
+
+@dataclass(frozen=True)
+class Text:
+    text: str
+
+
+@dataclass(frozen=True)
+class Items:
+    items: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Command:
+    text: str
+
+
+@dataclass(frozen=True)
+class TableBlock:
+    table: Table
+
+
+@dataclass(frozen=True)
+class FigureBlock:
+    name: str
+    caption: str
+    png: bytes
+
+
+@dataclass(frozen=True)
+class Contents:
+    """Links to the report's sections."""
+
+    sections: tuple[str, ...]
+
+
+Block = Heading | Text | Items | Command | TableBlock | FigureBlock | Contents
+
+
+def _anchor(text: str) -> str:
+    return "".join(char if char.isalnum() else "-" for char in text.lower()).strip("-")
+
+
+def to_markdown(blocks: Sequence[Block]) -> str:
+    parts = []
+    for block in blocks:
+        if isinstance(block, Heading):
+            parts.append(f"{'#' * block.level} {block.text}\n")
+        elif isinstance(block, Text):
+            parts.append(block.text + "\n")
+        elif isinstance(block, Items):
+            parts.append("".join(f"- {item}\n" for item in block.items))
+        elif isinstance(block, Command):
+            parts.append(f"    {block.text}\n")
+        elif isinstance(block, Contents):
+            parts.append("".join(f"- [{section}](#{_anchor(section)})\n" for section in block.sections))
+        elif isinstance(block, TableBlock):
+            parts.append(
+                f"*{block.table.caption}* (`tables/{block.table.name}.csv`, `.tex`)\n\n{block.table.markdown()}"
+            )
+        else:
+            parts.append(
+                f"![{block.name}](figures/{block.name}.png)\n\n*{block.caption}* ([SVG](figures/{block.name}.svg))\n"
+            )
+    return "\n".join(parts)
+
+
+HTML_STYLE = """
+body { font-family: 'DejaVu Sans', Arial, sans-serif; max-width: 1200px; margin: 2em auto; padding: 0 1em;
+       color: #222; line-height: 1.45; }
+h1, h2, h3 { color: #123; } h2 { border-bottom: 1px solid #ccc; padding-bottom: .2em; margin-top: 2em; }
+.table { overflow-x: auto; margin: .5em 0 1.5em; }
+table { border-collapse: collapse; font-size: 0.82em; }
+th, td { border-bottom: 1px solid #ddd; padding: .25em .6em; text-align: left; vertical-align: top; }
+thead th { border-bottom: 2px solid #444; background: #f4f6f8; }
+figure { margin: 1em 0 2em; } figure img { max-width: 100%; }
+figcaption, .caption { font-size: .9em; color: #444; }
+pre { background: #f4f6f8; padding: .6em; overflow-x: auto; }
+"""
+
+
+def to_html(blocks: Sequence[Block], title: str) -> str:
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en">',
+        f'<head><meta charset="utf-8"><title>{html.escape(title)}</title><style>{HTML_STYLE}</style></head>',
+        "<body>",
+    ]
+    for block in blocks:
+        if isinstance(block, Heading):
+            parts.append(f'<h{block.level} id="{_anchor(block.text)}">{html.escape(block.text)}</h{block.level}>')
+        elif isinstance(block, Text):
+            parts.append(f"<p>{html.escape(block.text)}</p>")
+        elif isinstance(block, Items):
+            parts.append("<ul>" + "".join(f"<li>{html.escape(item)}</li>" for item in block.items) + "</ul>")
+        elif isinstance(block, Command):
+            parts.append(f"<pre>{html.escape(block.text)}</pre>")
+        elif isinstance(block, Contents):
+            links = "".join(
+                f'<li><a href="#{_anchor(section)}">{html.escape(section)}</a></li>' for section in block.sections
+            )
+            parts.append(f"<ul>{links}</ul>")
+        elif isinstance(block, TableBlock):
+            parts.append(
+                f'<p class="caption">{html.escape(block.table.caption)}</p>'
+                f'<div class="table">{block.table.html()}</div>'
+            )
+        else:
+            data = base64.b64encode(block.png).decode("ascii")
+            parts.append(
+                f'<figure><img alt="{html.escape(block.name)}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{html.escape(block.caption)}</figcaption></figure>"
+            )
+    parts += ["</body>", "</html>"]
+    return "\n".join(parts) + "\n"
+
+
+# Reading the results ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StoredResults:
+    """The verified runs of one data set and one profile, and what they were made with."""
+
+    runs_root: Path
+    results_folder: Path
+    dataset: str
+    dataset_hash: str
+    profile: str
+    other_profiles: tuple[str, ...]
+    tables: ResultTables
+    configs: dict[results.RunKey, dict[str, Any]] = field(repr=False)
+    provenance: pd.DataFrame = field(repr=False)
+    """One row per run: commit, dirty, machine, package:<name> columns."""
+
+    @property
+    def arms(self) -> list[str]:
+        return self.tables.arms
+
+
+def _runs_root(results_root: Path) -> Path:
+    """``results_root/runs`` if it exists (a results folder), else ``results_root`` (a runs folder)."""
+    nested = Path(results_root) / results.RUNS_SUBFOLDER
+    return nested if nested.is_dir() else Path(results_root)
+
+
+def _provenance_row(provenance: dict[str, Any]) -> dict[str, Any]:
+    code = provenance.get("code", {})
+    machine = provenance.get("machine", {})
+    row = {
+        "commit": code.get("commit") or "unknown",
+        "dirty": code.get("dirty"),
+        "machine": f"{machine.get('node', '?')}: {machine.get('platform', '?')}, {machine.get('cpu_count', '?')} CPUs",
+    }
+    for package, version in sorted(provenance.get("packages", {}).items()):
+        row[f"package:{package}"] = version
+    return row
+
+
+def report_curve_metrics() -> tuple[str, ...]:
+    """The training-curve columns the report uses: those its figures draw and its claims test."""
+    drawn = figures.curve_metrics(list(STUDIES.values()))
+    tested = [metric for claim in CLAIMS for metric in claim.curve_metrics]
+    return tuple(dict.fromkeys([*drawn, *tested]))
+
+
+def read_curves(runs_root: Path, keys: Sequence[results.RunKey], metrics: Sequence[str]) -> CurvesByRun:
+    """The columns ``metrics`` of the (verified) runs' training curves, wide, by run. Reading only
+    what the report uses keeps a rebuild of paper-sized results (thousands of logged iterations
+    per run) to seconds."""
+    wanted = set(metrics)
+    curves: CurvesByRun = {}
+    for key in keys:
+        text = (results.run_folder(runs_root, key) / results.CURVES_FILE).read_text()
+        columns = [column for column in text.split("\n", 1)[0].split(",") if column in wanted]
+        if columns:
+            frame = pd.read_csv(io.StringIO(text), usecols=["step", *columns], index_col="step")
+            curves.setdefault((key.method, key.variant, key.arm), {})[key.seed] = frame
+    return curves
+
+
+def read_results(results_root: Path, profile: str | None = None) -> StoredResults:
+    """Verify every run folder and load one profile's runs; AorError (one line) on bad input."""
+    runs_root = _runs_root(results_root)
+    folders = results.run_folders(runs_root)
+    if not folders:
+        raise AorError(f"no stored runs under {runs_root} (run python -m benchmarks.replicate first)")
+    try:
+        keys = [results.verify_folder(folder) for folder in folders]
+    except results.CorruptRun as error:
+        raise AorError(f"{error}; rerun python -m benchmarks.replicate to redo it") from None
+    runs = results.load_runs(runs_root)
+    dataset, digest = results.require_one_dataset(runs, where=str(runs_root))
+    present = set(runs["profile"])
+    known = [name for name in PROFILES if name in present]
+    stored = known + sorted(present - set(known))
+    if profile is None:
+        profile = (known or stored)[-1]
+    elif profile not in stored:
+        raise AorError(f"no runs of profile {profile!r} under {runs_root} (stored: {', '.join(stored)})")
+    keys = [key for key in keys if key.profile == profile]
+    configs, provenance_rows = {}, []
+    for key in keys:
+        folder = results.run_folder(runs_root, key)
+        configs[key] = json.loads((folder / results.CONFIG_FILE).read_text())
+        provenance_rows.append(_provenance_row(json.loads((folder / results.PROVENANCE_FILE).read_text())))
+    return StoredResults(
+        runs_root=runs_root,
+        results_folder=runs_root.parent if runs_root.name == results.RUNS_SUBFOLDER else runs_root,
+        dataset=dataset,
+        dataset_hash=digest,
+        profile=profile,
+        other_profiles=tuple(name for name in stored if name != profile),
+        tables=ResultTables(
+            runs[runs["profile"] == profile].reset_index(drop=True),
+            read_curves(runs_root, keys, report_curve_metrics()),
+        ),
+        configs=configs,
+        provenance=pd.DataFrame(provenance_rows),
+    )
+
+
+def find_dataset(digest: str, germs_dir: Path | None = None) -> tuple[BeliefDataset | None, str]:
+    """The data set with content hash ``digest`` from the build cache (or ``germs_dir``), never built
+    here; (None, why) if it is not there."""
+    if germs_dir is not None:
+        dataset = load_germs(Path(germs_dir))
+        if dataset.hash == digest:
+            return dataset, ""
+        return None, f"the GERMS folder {germs_dir} holds data set {dataset.hash[:12]}, the results {digest[:12]}"
+    root = cache_root()
+    for folder in sorted(root.iterdir()) if root.is_dir() else []:
+        try:
+            manifest = json.loads((folder / "manifest.json").read_text())
+        except (OSError, ValueError):
+            continue
+        if manifest.get("hash") == digest:
+            try:
+                return load(folder), ""
+            except DataError as error:
+                return None, str(error)
+    return None, (
+        f"data set {digest[:12]} is not in the data cache (build it with python -m data.build, or pass --germs-dir)"
+    )
+
+
+# Building the parts ----------------------------------------------------------------------------------
+def replicate_command(stored: StoredResults, study: Study) -> str:
+    return f"python -m benchmarks.replicate --only {study.name} --profile {stored.profile} --dataset {stored.dataset}"
+
+
+def track_study_figure(study: Study, stored: StoredResults, dataset: BeliefDataset | None, why: str) -> FigureOutput:
+    """TD3 fig. 7: the stored policy of the lowest seed per arm, rolled on the data set's test tracks."""
+    rollouts, seed_of, missing = [], {}, []
+    (entry,) = figures.study_entries(study)
+    for arm in stored.arms:
+        runs = stored.tables.runs_of(entry, arm)
+        if runs.empty:
+            missing.append(f"{entry.label} ({entry.method}/{entry.variant}, {arm} arm)")
+            continue
+        if dataset is None:
+            return FigureOutput(
+                study.name,
+                study,
+                study.caption,
+                None,
+                None,
+                None,
+                tuple(missing),
+                f"the data set is not available: {why}",
+            )
+        key = min(
+            (key for key in stored.configs if (key.method, key.variant, key.arm) == (entry.method, entry.variant, arm)),
+            key=lambda key: key.seed,
+        )
+        try:
+            policy = results.load_run_policy(stored.runs_root, key)
+        except AorError as error:
+            return FigureOutput(study.name, study, study.caption, None, None, None, tuple(missing), str(error))
+        eval_config = config_from_dict(EvalConfig, stored_eval_config(stored, key))
+        rollouts.append(figures.roll_tracks(policy, TrackSet.from_dataset(dataset, arm, "test"), eval_config))
+        seed_of[arm] = key.seed
+    return figures.track_figure(study, rollouts, seed_of, missing)
+
+
+def study_figures(stored: StoredResults, dataset: BeliefDataset | None, why: str) -> list[FigureOutput]:
+    outputs = []
+    for study in STUDIES.values():
+        if study.plot == "leaderboard":
+            continue
+        if study.plot == "track":
+            outputs.append(track_study_figure(study, stored, dataset, why))
+        else:
+            outputs.append(figures.study_figure(study, stored.tables, stored.arms))
+    return outputs
+
+
+def leaderboard_tables(stored: StoredResults) -> tuple[list[Table], list[str]]:
+    """Per arm: the leaderboard study's entries, and every stored configuration."""
+    study = next(study for study in STUDIES.values() if study.plot == "leaderboard")
+    entries = figures.study_entries(study)
+    configurations = stored.tables.runs[["method", "variant"]].drop_duplicates().sort_values(["method", "variant"])
+    every = [
+        figures.ResolvedEntry(method, variant, f"{method}/{variant}", "", figures.method_cheats(method))
+        for method, variant in configurations.itertuples(index=False)
+    ]
+    made, missing = [], []
+    for arm in stored.arms:
+        table, absent = tables.leaderboard(
+            stored.tables,
+            entries,
+            arm,
+            f"leaderboard_{arm}",
+            f"Leaderboard, {arm} arm: every method and baseline under one protocol (accuracy, mean ± std over seeds)",
+        )
+        made.append(table)
+        missing += [f"{name}, {arm} arm" for name in absent]
+        made.append(
+            tables.leaderboard(
+                stored.tables,
+                every,
+                arm,
+                f"configurations_{arm}",
+                f"Every stored configuration, {arm} arm (accuracy, mean ± std over seeds)",
+            )[0]
+        )
+    return made, missing
+
+
+def registered_entries() -> list[catalog.MethodEntry]:
+    entries = []
+    for name in sorted(methods.METHOD_MODULES):
+        try:
+            entries.append(catalog.get_entry(name))
+        except AorError as error:
+            logging.getLogger(__name__).warning("method %s left out of the report: %s", name, error)
+    return entries
+
+
+def stored_eval_config(stored: StoredResults, key: results.RunKey) -> dict[str, Any]:
+    """The evaluation config a run stored in its config.json."""
+    config = stored.configs[key].get("eval_config")
+    if not isinstance(config, dict):
+        raise AorError(f"run {key} stores no eval_config in its {results.CONFIG_FILE}")
+    return config
+
+
+def stored_protocol(stored: StoredResults) -> dict[str, dict[str, Any]]:
+    """{profile: the evaluation config of its first run} (a profile evaluates every run alike)."""
+    return {stored.profile: stored_eval_config(stored, min(stored.configs, key=lambda key: key.folder_name))}
+
+
+def dataset_blocks(
+    stored: StoredResults, dataset: BeliefDataset | None, why: str
+) -> tuple[list[Block], list[Table], dict[str, bytes]]:
+    blocks: list[Block] = [Heading(2, "Data set"), Text(f"{stored.dataset}, content hash {stored.dataset_hash}.")]
+    if dataset is None:
+        blocks.append(Text(f"Table 1 and the contact sheet are not available: {why}."))
+        return blocks, [], {}
+    made = [tables.dataset_table(dataset.frames, by_arm=False), tables.dataset_table(dataset.frames, by_arm=True)]
+    blocks += [TableBlock(table) for table in made]
+    accuracy = dataset.manifest.get("single_view_accuracy")
+    if isinstance(accuracy, dict):
+        blocks.append(
+            Text(
+                "Classifier single-view accuracy: "
+                + ", ".join(f"{split} {value:.3f}" for split, value in sorted(accuracy.items()))
+                + "."
+            )
+        )
+    files: dict[str, bytes] = {}
+    try:
+        sheet = contact_sheet(dataset)
+    except DataError:
+        blocks.append(Text("No contact sheet: only rendered builds keep example frames."))
+    else:
+        png, svg = figures.render(sheet)
+        files = {"figures/contact_sheet.png": png, "figures/contact_sheet.svg": svg}
+        blocks.append(FigureBlock("contact_sheet", "Example tracks of the data set (the papers' GERMS figure)", png))
+    return blocks, made, files
+
+
+def figure_blocks(outputs: Sequence[FigureOutput], stored: StoredResults) -> list[Block]:
+    blocks: list[Block] = [Heading(2, "Figures"), Text(figures.BAND_NOTE)]
+    for paper in PAPER_ORDER:
+        chosen = [output for output in outputs if output.study.paper == paper]
+        if not chosen:
+            continue
+        blocks.append(Heading(3, paper))
+        for output in chosen:
+            blocks.append(Heading(4, f"{output.study.figure or 'Extra'}: {output.study.title}"))
+            if output.png is None:
+                blocks.append(Text(f"Not run ({output.unavailable}). {output.study.caption}. Produce it with:"))
+                blocks.append(Command(replicate_command(stored, output.study)))
+            else:
+                blocks.append(FigureBlock(output.name, output.caption, output.png))
+    return blocks
+
+
+def not_run_blocks(
+    outputs: Sequence[FigureOutput], leaderboard_missing: Sequence[str], stored: StoredResults
+) -> list[Block]:
+    blocks: list[Block] = [Heading(2, "Not run")]
+    partial = [output for output in outputs if output.missing]
+    if not partial and not leaderboard_missing:
+        return [*blocks, Text("Every study has its runs.")]
+    for output in partial:
+        state = "not run" if output.png is None else "partly run"
+        blocks.append(Text(f"{output.study.caption}: {state}; missing {'; '.join(output.missing)}."))
+        blocks.append(Command(replicate_command(stored, output.study)))
+    if leaderboard_missing:
+        blocks.append(Text("Leaderboard entries without runs: " + "; ".join(leaderboard_missing) + "."))
+    return blocks
+
+
+def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[Block], dict[str, bytes]]:
+    """Every block of the report and every file it writes (relative path -> bytes)."""
+    dataset, why = find_dataset(stored.dataset_hash, germs_dir)
+    files: dict[str, bytes] = {}
+    made: list[Table] = []
+
+    claim_results = evaluate_claims(stored.tables)
+    claim_tables = [tables.claims_summary(claim_results), tables.claims_details(claim_results)]
+    board_tables, board_missing = leaderboard_tables(stored)
+    outputs = study_figures(stored, dataset, why)
+    for output in outputs:
+        if output.png is not None:
+            files[f"figures/{output.name}.png"] = output.png
+            files[f"figures/{output.name}.svg"] = output.svg
+            files[f"figures/{output.name}.csv"] = output.data.to_csv(
+                index=False, lineterminator="\n", float_format="%.6g"
+            ).encode()
+    entries = registered_entries()
+    data_blocks, data_tables, data_files = dataset_blocks(stored, dataset, why)
+    files.update(data_files)
+    bench_files = sorted((stored.results_folder / BENCH_SUBFOLDER).glob("*.json"))
+    performance = tables.performance_table(bench_files)
+
+    runs = stored.tables.runs
+    n_runs = len(runs.drop_duplicates(["method", "variant", "arm", "seed"]))
+    n_configurations = len(runs.drop_duplicates(["method", "variant"]))
+    seeds = sorted(set(runs["seed"]))
+    blocks: list[Block] = [
+        Heading(1, f"aorbench report: {stored.dataset} data set, {stored.profile} profile"),
+        Text(
+            f"Built from the {n_runs} stored runs of profile {stored.profile} ({n_configurations} configurations, "
+            f"seeds {seeds[0]}..{seeds[-1]}, arms {', '.join(stored.arms)}) on data set {stored.dataset} "
+            f"({stored.dataset_hash[:12]}), without training. Rebuild with:"
+        ),
+        Command("python -m benchmarks.report"),
+    ]
+    if stored.other_profiles:
+        blocks.append(
+            Text(f"The results also hold profile(s) {', '.join(stored.other_profiles)}: rebuild with --profile NAME.")
+        )
+    blocks += [Heading(2, "Claims"), Text("Verdict rules (stated once):"), Items(tuple(tables.verdict_rules_text()))]
+    blocks += [TableBlock(table) for table in claim_tables]
+
+    blocks += [
+        Heading(2, "Leaderboard"),
+        Text(
+            "Every method and baseline under the one evaluation protocol (same classifier, starting views and T): "
+            "accuracy after k planned moves, mean ± std over seeds; the mean over k = 1..T with its 95% bootstrap CI "
+            "and interquartile mean (IQM) over seeds. A configuration that cheats (the oracle peeks at the true label) "
+            "is listed last, unranked."
+        ),
+    ]
+    blocks += [TableBlock(table) for table in board_tables if table.name.startswith("leaderboard_")]
+    if board_missing:
+        blocks.append(Text("Not run: " + "; ".join(board_missing) + "."))
+    blocks += figure_blocks(outputs, stored)
+    blocks += data_blocks
+
+    method_tables = [
+        table for entry in entries for table in (tables.hyperparameter_table(entry), tables.variants_table(entry))
+    ]
+    blocks += [
+        Heading(2, "Methods"),
+        Text("Registered methods: " + (", ".join(entry.name for entry in entries) or "none") + "."),
+    ]
+    blocks += [TableBlock(table) for table in method_tables]
+    protocol = [tables.training_env_table(entries), tables.protocol_table(stored_protocol(stored))]
+    deviations = tables.deviations_table(entries)
+    blocks += [
+        Heading(2, "Deviations and interpretations"),
+        Text(
+            "Where a paper is ambiguous, the choice is a named config field; each method documents why it chose its "
+            "default. The training environments follow each paper; every method is scored under the same protocol."
+        ),
+        TableBlock(deviations),
+        *(TableBlock(table) for table in protocol),
+    ]
+
+    provenance = tables.provenance_tables(stored.provenance)
+    cost = tables.cost_table(runs)
+    blocks += [Heading(2, "Provenance and cost"), *(TableBlock(table) for table in provenance), TableBlock(cost)]
+    blocks.append(Heading(2, "Performance"))
+    blocks.append(
+        TableBlock(performance)
+        if performance
+        else Text("No performance results: run tox -e bench (writes results/bench/benchmarks.json).")
+    )
+    blocks += not_run_blocks(outputs, board_missing, stored)
+    blocks.append(Heading(2, "Every stored configuration"))
+    blocks += [TableBlock(table) for table in board_tables if table.name.startswith("configurations_")]
+
+    sections = tuple(block.text for block in blocks if isinstance(block, Heading) and block.level == 2)
+    blocks.insert(
+        next(i for i, block in enumerate(blocks) if isinstance(block, Heading) and block.level == 2), Contents(sections)
+    )
+    made += claim_tables + board_tables + data_tables + method_tables + protocol + [deviations, *provenance, cost]
+    made += [performance] if performance else []
+    for table in made:
+        files.update({path: content.encode() for path, content in table.files().items()})
+    return blocks, files
+
+
+def write_outputs(out_dir: Path, files: dict[str, bytes]) -> None:
+    """Write the build into a staging folder inside ``out_dir``, then move each of :data:`OUTPUTS`
+    into place (a build that fails while writing leaves the previous report untouched)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".report-", dir=out_dir))
+    try:
+        for relative, content in files.items():
+            path = staging / relative
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(content)
+        for name in OUTPUTS:
+            target = out_dir / name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
+            if (staging / name).exists():
+                os.replace(staging / name, target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def build_report(
+    results_root: Path, out_dir: Path = DEFAULT_OUT, profile: str | None = None, germs_dir: Path | None = None
+) -> Path:
+    """Build the report from the runs under ``results_root`` (a results folder with a ``runs``
+    subfolder, or the runs folder itself) into ``out_dir``; return the path of ``report.html``."""
+    stored = read_results(Path(results_root), profile)
+    blocks, files = build_document(stored, germs_dir)
+    title = f"aorbench report: {stored.dataset}, {stored.profile}"
+    files["report.md"] = to_markdown(blocks).encode()
+    files["report.html"] = to_html(blocks, title).encode()
+    out_dir = Path(out_dir)
+    write_outputs(out_dir, files)
+    return out_dir / "report.html"
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.report", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--results",
+        type=Path,
+        default=results.DEFAULT_RESULTS,
+        help="results folder (runs in RESULTS/runs; default results)",
+    )
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report folder (default paper_tables)")
+    parser.add_argument("--profile", help=f"the profile to report ({', '.join(PROFILES)}; default: the largest stored)")
+    parser.add_argument("--germs-dir", type=Path, help="GERMS release folder, for the data set table of germs results")
+    return parser.parse_args(argv)
+
+
+@cli_entry
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    started = time.perf_counter()
+    path = build_report(args.results, args.out, args.profile, args.germs_dir)
+    print(f"report in {path} ({time.perf_counter() - started:.1f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

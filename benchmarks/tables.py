@@ -1,0 +1,650 @@
+"""Every table of the report, as data that writes itself as Markdown, CSV, LaTeX (booktabs) and HTML.
+
+- :func:`leaderboard`: every method and baseline under one protocol, per arm: accuracy at
+  k = 1..T and its mean over k, mean +- std over seeds, 95% bootstrap CI and IQM;
+- :func:`claims_summary` / :func:`claims_details`: the verdicts of :mod:`benchmarks.claims`;
+- :func:`dataset_table`: the papers' Table 1 (tracks, images per track, images per split);
+- :func:`hyperparameter_table` / :func:`variants_table`: a method's config with each field's
+  meaning (E-TRPO Table I) and its variants (PPO-DE Table 2);
+- :func:`deviations_table`, :func:`training_env_table`, :func:`protocol_table`: where the papers
+  are ambiguous, what was chosen and why; how each method trains and every method is scored;
+- :func:`provenance_tables`, :func:`cost_table`, :func:`performance_table`: commits, versions,
+  machines, wall time, and the pytest-benchmark suite.
+
+Numbers are formatted once, here, with fixed precision, so a rebuild gives identical bytes.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import html
+import inspect
+import itertools
+import json
+import math
+import textwrap
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from aorbench.errors import AorError
+from aorbench.evaluate import EvalConfig
+from benchmarks import stats
+from benchmarks.catalog import MethodEntry
+from benchmarks.claims import NON_INFERIORITY_MARGIN, ClaimResult, ResultTables
+from benchmarks.stats import VERDICT_RULES, Verdict
+from benchmarks.studies import ResolvedEntry
+from data.rendered_report import statistics_table
+
+MISSING = "—"
+LATEX_SYMBOLS = {
+    "±": r"$\pm$",
+    "σ": r"$\sigma$",
+    "≥": r"$\geq$",
+    "≤": r"$\leq$",
+    "≈": r"$\approx$",
+    "×": r"$\times$",
+    "°": r"$^\circ$",
+    "→": r"$\rightarrow$",
+    "—": "---",
+    "−": "-",
+    "…": r"\ldots{}",
+}
+"""Unicode the tables use, as LaTeX commands (other text is escaped)."""
+LATEX_SPECIAL = {
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+    "\\": r"\textbackslash{}",
+}
+
+
+# Formatting ----------------------------------------------------------------------------------------
+def number(value: float, digits: int = 3) -> str:
+    return MISSING if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
+
+
+def mean_std(mean: float, std: float, digits: int = 3) -> str:
+    return number(mean, digits) if not math.isfinite(std) else f"{number(mean, digits)} ± {number(std, digits)}"
+
+
+def interval(low: float, high: float, digits: int = 3) -> str:
+    return (
+        MISSING
+        if not (math.isfinite(low) and math.isfinite(high))
+        else f"[{number(low, digits)}, {number(high, digits)}]"
+    )
+
+
+def value_text(value: Any) -> str:
+    """A config value as the tables show it."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, tuple | list):
+        return "(" + ", ".join(value_text(item) for item in value) + ")"
+    if isinstance(value, dict):
+        return json.dumps(value, sort_keys=True)
+    return str(value)
+
+
+def _latex_cell(text: str) -> str:
+    escaped = "".join(LATEX_SPECIAL.get(char, char) for char in text)
+    for symbol, command in LATEX_SYMBOLS.items():
+        escaped = escaped.replace(symbol, command)
+    return escaped
+
+
+def _markdown_cell(text: str) -> str:
+    return text.replace("|", r"\|").replace("\n", " ")
+
+
+@dataclass(frozen=True)
+class Table:
+    """One table: what a reader sees (``display``, strings) and what a program reads (``data``)."""
+
+    name: str
+    """File stem under ``tables/``."""
+    caption: str
+    display: pd.DataFrame
+    data: pd.DataFrame | None = None
+    """Numbers for the CSV (tidy); None: the CSV is ``display``."""
+
+    def markdown(self) -> str:
+        header = [_markdown_cell(str(column)) for column in self.display.columns]
+        lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+        for row in self.display.itertuples(index=False):
+            lines.append("| " + " | ".join(_markdown_cell(str(cell)) for cell in row) + " |")
+        return "\n".join(lines) + "\n"
+
+    def latex(self) -> str:
+        columns = "l" * len(self.display.columns)
+        lines = [
+            r"\begin{table}[ht]",
+            r"\centering",
+            rf"\caption{{{_latex_cell(self.caption)}}}",
+            rf"\begin{{tabular}}{{{columns}}}",
+            r"\toprule",
+            " & ".join(_latex_cell(str(column)) for column in self.display.columns) + r" \\",
+            r"\midrule",
+        ]
+        lines += [
+            " & ".join(_latex_cell(str(cell)) for cell in row) + r" \\" for row in self.display.itertuples(index=False)
+        ]
+        lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
+        return "\n".join(lines) + "\n"
+
+    def html(self) -> str:
+        head = "".join(f"<th>{html.escape(str(column))}</th>" for column in self.display.columns)
+        body = "".join(
+            "<tr>" + "".join(f"<td>{html.escape(str(cell))}</td>" for cell in row) + "</tr>\n"
+            for row in self.display.itertuples(index=False)
+        )
+        return f"<table>\n<thead><tr>{head}</tr></thead>\n<tbody>\n{body}</tbody>\n</table>\n"
+
+    def csv(self) -> str:
+        frame = self.display if self.data is None else self.data
+        return frame.to_csv(index=False, lineterminator="\n", float_format="%.6g")
+
+    def files(self) -> dict[str, str]:
+        """Relative path -> content of the table's Markdown, CSV and LaTeX files."""
+        return {
+            f"tables/{self.name}.md": self.markdown(),
+            f"tables/{self.name}.csv": self.csv(),
+            f"tables/{self.name}.tex": self.latex(),
+        }
+
+
+def _frame(rows: list[dict[str, Any]], columns: Sequence[str]) -> pd.DataFrame:
+    return pd.DataFrame(rows, columns=list(columns))
+
+
+# Leaderboard ---------------------------------------------------------------------------------------
+def _accuracy_matrix(runs: pd.DataFrame) -> pd.DataFrame:
+    """seeds x k (k >= 1) accuracy of one configuration on one arm, over the k every seed evaluated."""
+    matrix = runs.pivot_table(index="seed", columns="k", values="accuracy", aggfunc="first").sort_index()
+    return matrix.loc[:, [k for k in matrix.columns if k >= 1]].dropna(axis=1)
+
+
+def _per_k_summaries(moves: pd.DataFrame) -> dict[int, stats.SeedSummary]:
+    """Each k's summary over seeds, with the CIs of all k from one vectorised bootstrap."""
+    values = moves.to_numpy()
+    low, high = stats.mean_ci(values, axis=0)
+    return {
+        int(k): stats.SeedSummary(
+            values.shape[0],
+            float(values[:, i].mean()),
+            stats.std(values[:, i]),
+            float(low[i]),
+            float(high[i]),
+            stats.iqm(values[:, i]),
+        )
+        for i, k in enumerate(moves.columns)
+    }
+
+
+LEADERBOARD_COLUMNS = (
+    "arm", "label", "method", "variant", "cheats", "statistic", "n_seeds", "mean", "std", "ci_low", "ci_high", "iqm",
+)  # fmt: skip
+"""Columns of a leaderboard's CSV: one row per configuration, arm and statistic (each k, and the mean)."""
+
+
+def leaderboard(
+    tables: ResultTables, entries: Sequence[ResolvedEntry], arm: str, name: str, caption: str
+) -> tuple[Table, list[str]]:
+    """Accuracy at k = 1..T and its mean over k, for every entry with runs on ``arm``, best first.
+
+    A configuration that cheats is listed last and not ranked. Returns the table and the entries
+    without runs.
+    """
+    measured, missing = [], []
+    for entry in entries:
+        runs = tables.runs_of(entry, arm)
+        if runs.empty:
+            missing.append(f"{entry.label} ({entry.method}/{entry.variant})")
+            continue
+        moves = _accuracy_matrix(runs)
+        measured.append((entry, moves, stats.summarize(moves.mean(axis=1).to_numpy())))
+    measured.sort(key=lambda item: (item[0].cheats, -item[2].mean, item[0].label))
+    horizon = max((int(moves.columns.max()) for _, moves, _ in measured), default=0)
+    rows, tidy, rank = [], [], 0
+    for entry, moves, summary in measured:
+        rank += 0 if entry.cheats else 1
+        row = {"rank": MISSING if entry.cheats else str(rank), "method": entry.label, "seeds": str(summary.n)}
+        per_k = _per_k_summaries(moves)
+        for k in range(1, horizon + 1):
+            row[f"k={k}"] = mean_std(per_k[k].mean, per_k[k].std) if k in per_k else MISSING
+        tidy += [_tidy_row(arm, entry, f"k={k}", per_k[k]) for k in sorted(per_k)]
+        row["mean k=1..T"] = mean_std(summary.mean, summary.std)
+        row["95% CI"] = interval(summary.ci_low, summary.ci_high)
+        row["IQM"] = number(summary.iqm)
+        rows.append(row)
+        tidy.append(_tidy_row(arm, entry, "mean k=1..T", summary))
+    columns = ["rank", "method", "seeds", *(f"k={k}" for k in range(1, horizon + 1)), "mean k=1..T", "95% CI", "IQM"]
+    return Table(name, caption, _frame(rows, columns), pd.DataFrame(tidy, columns=list(LEADERBOARD_COLUMNS))), missing
+
+
+def _tidy_row(arm: str, entry: ResolvedEntry, statistic: str, summary: stats.SeedSummary) -> dict[str, Any]:
+    return {
+        "arm": arm,
+        "label": entry.label,
+        "method": entry.method,
+        "variant": entry.variant,
+        "cheats": entry.cheats,
+        "statistic": statistic,
+        "n_seeds": summary.n,
+        "mean": summary.mean,
+        "std": summary.std,
+        "ci_low": summary.ci_low,
+        "ci_high": summary.ci_high,
+        "iqm": summary.iqm,
+    }
+
+
+# Claims --------------------------------------------------------------------------------------------
+def verdict_rules_text() -> list[str]:
+    """The verdict rules, stated once in the report."""
+    return [
+        *(f"{rule}." for rule in VERDICT_RULES.values()),
+        "The effect is the claimed contrast of configuration means (e.g. A - B) of a statistic computed per seed; "
+        f"its {stats.CONFIDENCE:.0%} CI is a percentile bootstrap ({stats.N_RESAMPLES} resamples, generator seed "
+        f"{stats.BOOTSTRAP_SEED}) that resamples each configuration's seeds independently.",
+        f"The margin of A >= B is {NON_INFERIORITY_MARGIN:g} accuracy (one percentage point). Claims about training "
+        "curves compare one configuration's per-seed statistic with the threshold the claim names.",
+        "A configuration with fewer than two seeds has no CI: its comparisons are inconclusive.",
+        "A claim made of several comparisons fails if any fails; is not run if any comparison lacks its runs; "
+        "holds if all hold; is inconclusive otherwise. Only the first statistic listed (for accuracy claims, the mean "
+        "accuracy over k = 1..T) decides; the accuracy at k = T is shown beside it.",
+    ]
+
+
+def claims_summary(results: Sequence[ClaimResult]) -> Table:
+    rows = []
+    for result in results:
+        decisive = [r for r in result.comparisons if r.primary]
+        held = sum(r.verdict is Verdict.HOLDS for r in decisive)
+        rows.append(
+            {
+                "claim": result.claim.id,
+                "figure": result.claim.figure,
+                "statement": result.claim.statement,
+                "arm": result.arm,
+                "verdict": str(result.verdict),
+                "comparisons holding": f"{held}/{len(decisive)}",
+                "missing runs": "; ".join(result.missing) or MISSING,
+            }
+        )
+    columns = ["claim", "figure", "statement", "arm", "verdict", "comparisons holding", "missing runs"]
+    return Table(
+        "claims_summary",
+        "Claims of the papers (DESIGN.md section 6): one verdict per claim and arm",
+        _frame(rows, columns),
+    )
+
+
+def claims_details(results: Sequence[ClaimResult]) -> Table:
+    rows, tidy = [], []
+    for result in results:
+        for comparison in result.comparisons:
+            estimate = comparison.estimate
+            rows.append(
+                {
+                    "claim": result.claim.id,
+                    "arm": result.arm,
+                    "comparison": comparison.comparison.label,
+                    "statistic": comparison.statistic,
+                    "T": MISSING if comparison.horizon is None else str(comparison.horizon),
+                    "decides": "yes" if comparison.primary else "no",
+                    "seeds": " vs ".join(str(n) for n in comparison.seeds),
+                    "means": " vs ".join(number(mean) for mean in comparison.means),
+                    "effect": number(estimate.value) if estimate else MISSING,
+                    "95% CI": interval(estimate.ci_low, estimate.ci_high) if estimate else MISSING,
+                    "verdict": str(comparison.verdict),
+                    "why not run": "; ".join(comparison.missing) or MISSING,
+                }
+            )
+            tidy.append(
+                {
+                    "claim": result.claim.id,
+                    "figure": result.claim.figure,
+                    "arm": result.arm,
+                    "comparison": comparison.comparison.label,
+                    "direction": str(comparison.comparison.direction),
+                    "reference": comparison.comparison.reference,
+                    "margin": comparison.comparison.margin,
+                    "statistic": comparison.statistic,
+                    "primary": comparison.primary,
+                    "horizon": comparison.horizon,
+                    "seeds": " ".join(str(n) for n in comparison.seeds),
+                    "effect": estimate.value if estimate else math.nan,
+                    "ci_low": estimate.ci_low if estimate else math.nan,
+                    "ci_high": estimate.ci_high if estimate else math.nan,
+                    "verdict": str(comparison.verdict),
+                    "missing": "; ".join(comparison.missing),
+                }
+            )
+    columns = [
+        "claim",
+        "arm",
+        "comparison",
+        "statistic",
+        "T",
+        "decides",
+        "seeds",
+        "means",
+        "effect",
+        "95% CI",
+        "verdict",
+        "why not run",
+    ]
+    return Table(
+        "claims",
+        "Every comparison behind the claims: effect, its 95% bootstrap CI and the verdict",
+        _frame(rows, columns),
+        pd.DataFrame(tidy),
+    )
+
+
+# Data set ------------------------------------------------------------------------------------------
+def dataset_table(frames: pd.DataFrame, by_arm: bool) -> Table:
+    """The papers' Table 1 from a data set's frames table (both arms together, or per arm)."""
+    table = statistics_table(frames, by_arm=by_arm).reset_index()
+    keys = ["arm", "split"] if by_arm else ["split"]
+    display = pd.DataFrame(
+        {
+            **{key: table[key] for key in keys},
+            "tracks": table["tracks"].astype(int).astype(str),
+            "images/track (mean ± std)": [
+                f"{mean:.0f} ± {std:.0f}"
+                for mean, std in zip(table["images_per_track_mean"], table["images_per_track_std"], strict=True)
+            ],
+            "images": [f"{int(n):,}" for n in table["images"]],
+        }
+    )
+    name, caption = (
+        ("dataset_by_arm", "Data set statistics per arm and split (mean ± std)")
+        if by_arm
+        else ("dataset", "Data set statistics, both arms (mean ± std; replicates the papers' Table 1)")
+    )
+    return Table(name, caption, display, table)
+
+
+# Methods -------------------------------------------------------------------------------------------
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring under each field of a dataclass (read from its source; {} without source)."""
+    try:
+        source = textwrap.dedent(inspect.getsource(cls))
+    except (OSError, TypeError):
+        return {}
+    body = ast.parse(source).body[0].body
+    docs = {}
+    for node, following in itertools.pairwise(body):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(following, ast.Expr)
+            and isinstance(following.value, ast.Constant)
+            and isinstance(following.value.value, str)
+        ):
+            docs[node.target.id] = " ".join(following.value.value.split())
+    return docs
+
+
+HYPERPARAMETER_CAPTIONS = {
+    "etrpo": "E-TRPO hyper-parameters (replicates E-TRPO Table I, parameter setting)",
+    "ppo_de": "PPO-DE hyper-parameters (the values of PPO-DE section 5.1)",
+    "td3_vtm": "TD3-VTM hyper-parameters (the values of TD3-VTM section 4.2)",
+}
+PPO_COMPONENTS = (
+    ("BL", "Baseline PPO framework with a fixed exploration scheme (the standard deviation sigma is a constant)"),
+    ("SSDN", "Separate standard deviation network"),
+    ("ER", "Entropy regularization (with a fixed coefficient)"),
+    ("AERC", "Adaptive entropy regularization coefficient"),
+)
+"""PPO-DE Table 2: the abbreviations of the dynamic exploration components."""
+
+
+def hyperparameter_table(entry: MethodEntry) -> Table:
+    """Every field of a method's config: its default (the paper's value) and its meaning."""
+    docs = field_docs(entry.config_cls)
+    default = entry.config_cls()
+    rows = [
+        {
+            "parameter": field.name,
+            "value": value_text(getattr(default, field.name)),
+            "meaning": docs.get(field.name, MISSING),
+        }
+        for field in dataclasses.fields(default)
+    ]
+    caption = HYPERPARAMETER_CAPTIONS.get(entry.name, f"{entry.name} hyper-parameters ({entry.paper})")
+    return Table(f"hyperparameters_{entry.name}", caption, _frame(rows, ["parameter", "value", "meaning"]))
+
+
+def variants_table(entry: MethodEntry) -> Table:
+    """A method's variants: the config fields each changes from the paper's configuration."""
+    rows = [
+        {
+            "variant": name + (" (default)" if name == entry.default_variant else ""),
+            "overrides": ", ".join(f"{key}={value_text(value)}" for key, value in overrides.items())
+            or "(the paper's configuration)",
+        }
+        for name, overrides in entry.variants.items()
+    ]
+    caption = f"{entry.name} variants (ablations are variants of one module)"
+    if entry.name == "ppo_de":
+        caption = (
+            "PPO-DE variants (replicates PPO-DE Table 2: " + "; ".join(f"{a} = {m}" for a, m in PPO_COMPONENTS) + ")"
+        )
+    return Table(f"variants_{entry.name}", caption, _frame(rows, ["variant", "overrides"]))
+
+
+_EVAL = EvalConfig()
+PROTOCOL_INTERPRETATIONS: tuple[tuple[str, str, str], ...] = (
+    (
+        "EvalConfig.horizon",
+        value_text(_EVAL.horizon),
+        "TD3-VTM and PPO-DE plot k = 0..12; E-TRPO's T = 10 is the first 10 moves of the same curves.",
+    ),
+    (
+        "EvalConfig.threshold",
+        value_text(_EVAL.threshold),
+        "TD3-VTM trains with a 0.99 stop; every method is scored with T moves and no early stop, so accuracy after k "
+        "moves compares like with like.",
+    ),
+    (
+        "EvalConfig.boundary",
+        value_text(_EVAL.boundary),
+        "A target beyond the track takes the nearest available pose (E-TRPO IV-D); the original DQL code wraps "
+        "(EnvConfig.boundary = wrap).",
+    ),
+    (
+        "EvalConfig.max_starts",
+        "profile",
+        "The papers average over the entire test set (paper profile: every frame starts an episode); reduced profiles "
+        "use a seeded subsample, the same for every method of a seed.",
+    ),
+    (
+        "EnvConfig.entropy_tie",
+        "per method",
+        "TD3 eq. 6 and PPO eq. 9 need a strict entropy decrease for +1, E-TRPO IV-C accepts equality: each method "
+        "trains with its paper's rule (training environment table).",
+    ),
+)
+"""Choices of the shared environment and evaluation protocol where the papers differ."""
+
+
+def deviations_table(entries: Sequence[MethodEntry]) -> Table:
+    """The protocol's choices, then every interpretation a method declares: field, value, why."""
+    rows = [
+        {"method": "protocol", "field": name, "chosen": value, "why": why}
+        for name, value, why in PROTOCOL_INTERPRETATIONS
+    ]
+    for entry in entries:
+        default = entry.config_cls()
+        for field_name, why in entry.interpretations.items():
+            value = value_text(getattr(default, field_name)) if hasattr(default, field_name) else MISSING
+            rows.append({"method": entry.name, "field": field_name, "chosen": value, "why": " ".join(why.split())})
+    return Table(
+        "deviations",
+        "Deviations and interpretations: where a paper is ambiguous, the named choice and why",
+        _frame(rows, ["method", "field", "chosen", "why"]),
+    )
+
+
+def training_env_table(entries: Sequence[MethodEntry]) -> Table:
+    """How each learning method's training episodes run (horizon, threshold, actions, reward tie)."""
+    rows = []
+    for entry in entries:
+        if entry.training_env is None:
+            continue
+        training = entry.training_env(entry.config_cls())
+        env = training.env
+        rows.append(
+            {
+                "method": entry.name,
+                "horizon T": str(env.horizon),
+                "threshold": value_text(env.threshold),
+                "actions": env.actions,
+                "reward": env.reward,
+                "entropy tie": env.entropy_tie,
+                "boundary": env.boundary,
+                "parallel episodes": str(training.num_envs),
+            }
+        )
+    columns = ["method", "horizon T", "threshold", "actions", "reward", "entropy tie", "boundary", "parallel episodes"]
+    return Table(
+        "training_env",
+        "Training environment of each method (papers' values; the tie rule differs by paper)",
+        _frame(rows, columns),
+    )
+
+
+def protocol_table(eval_configs: dict[str, dict[str, Any]]) -> Table:
+    """The evaluation protocol every method is scored under, per profile, with each field's meaning."""
+    docs = field_docs(EvalConfig)
+    rows = []
+    for field in dataclasses.fields(EvalConfig):
+        row = {"field": field.name}
+        for profile, config in eval_configs.items():
+            row[profile] = "the run's seed" if field.name == "seed" else value_text(config.get(field.name, MISSING))
+        row["meaning"] = docs.get(field.name, MISSING)
+        rows.append(row)
+    return Table(
+        "protocol",
+        "Evaluation protocol (DESIGN.md section 4), as stored with the runs",
+        _frame(rows, ["field", *eval_configs, "meaning"]),
+    )
+
+
+# Provenance, cost, performance ---------------------------------------------------------------------
+def provenance_tables(provenance: pd.DataFrame) -> list[Table]:
+    """Commits, package versions and machines of the runs (one row of ``provenance`` per run, with
+    columns ``commit, dirty, machine`` and one ``package:<name>`` column per package)."""
+    commits = provenance.groupby(["commit", "dirty"], dropna=False).size().reset_index(name="runs")
+    commit_rows = [
+        {"commit": str(c), "uncommitted changes": str(d), "runs": str(n)} for c, d, n in commits.itertuples(index=False)
+    ]
+    package_rows = []
+    for column in sorted(c for c in provenance.columns if c.startswith("package:")):
+        counts = provenance[column].fillna("not installed").value_counts().sort_index()
+        package_rows.append(
+            {
+                "package": column.split(":", 1)[1],
+                "versions (runs)": ", ".join(f"{version} ({n})" for version, n in counts.items()),
+            }
+        )
+    machines = provenance.groupby("machine").size().reset_index(name="runs")
+    machine_rows = [{"machine": str(m), "runs": str(n)} for m, n in machines.itertuples(index=False)]
+    return [
+        Table(
+            "provenance_commits",
+            "Code the runs were trained with",
+            _frame(commit_rows, ["commit", "uncommitted changes", "runs"]),
+        ),
+        Table(
+            "provenance_packages", "Package versions of the runs", _frame(package_rows, ["package", "versions (runs)"])
+        ),
+        Table("provenance_machines", "Machines the runs were trained on", _frame(machine_rows, ["machine", "runs"])),
+    ]
+
+
+def cost_table(runs: pd.DataFrame) -> Table:
+    """Wall time per configuration: runs, mean train and evaluation time per run, total."""
+    per_run = runs.drop_duplicates(["method", "variant", "arm", "seed"])
+    grouped = (
+        per_run.groupby(["method", "variant"], sort=True)
+        .agg(
+            runs=("seed", "size"),
+            train=("train_time_s", "mean"),
+            eval=("eval_time_s", "mean"),
+            total=("wall_time_s", "sum"),
+        )
+        .reset_index()
+    )
+    rows = [
+        {
+            "configuration": f"{r.method}/{r.variant}",
+            "runs": str(r.runs),
+            "train s/run": number(r.train, 1),
+            "eval s/run": number(r.eval, 1),
+            "total s": number(r.total, 1),
+        }
+        for r in grouped.itertuples(index=False)
+    ]
+    rows.append(
+        {
+            "configuration": "all",
+            "runs": str(len(per_run)),
+            "train s/run": number(per_run["train_time_s"].mean(), 1),
+            "eval s/run": number(per_run["eval_time_s"].mean(), 1),
+            "total s": number(per_run["wall_time_s"].sum(), 1),
+        }
+    )
+    return Table(
+        "cost",
+        "Wall time of the stored runs (seconds, one worker each)",
+        _frame(rows, ["configuration", "runs", "train s/run", "eval s/run", "total s"]),
+        grouped,
+    )
+
+
+def performance_table(bench_files: Sequence[Path]) -> Table | None:
+    """The pytest-benchmark JSON files under ``results/bench/``; None if there are none."""
+    rows = []
+    for path in bench_files:
+        try:
+            report = json.loads(path.read_text())
+            benchmarks = report["benchmarks"]
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise AorError(f"benchmark file {path} is not pytest-benchmark JSON ({error})") from None
+        machine = report.get("machine_info", {})
+        commit = report.get("commit_info", {})
+        for bench in benchmarks:
+            numbers = bench.get("stats", {})
+            rows.append(
+                {
+                    "file": path.name,
+                    "benchmark": bench.get("fullname", bench.get("name", MISSING)),
+                    "mean ms": number(1e3 * numbers.get("mean", math.nan), 3),
+                    "std ms": number(1e3 * numbers.get("stddev", math.nan), 3),
+                    "min ms": number(1e3 * numbers.get("min", math.nan), 3),
+                    "rounds": str(numbers.get("rounds", MISSING)),
+                    "machine": f"{machine.get('node', MISSING)} ({machine.get('cpu', {}).get('brand_raw', MISSING)})",
+                    "commit": str(commit.get("id", MISSING))[:12] + (" (dirty)" if commit.get("dirty") else ""),
+                }
+            )
+    if not rows:
+        return None
+    columns = ["file", "benchmark", "mean ms", "std ms", "min ms", "rounds", "machine", "commit"]
+    return Table("performance", "Performance suite (pytest-benchmark, results/bench/*.json)", _frame(rows, columns))

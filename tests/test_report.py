@@ -1,0 +1,278 @@
+"""The report built from a small set of synthetic run folders (written with write_run)."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import baselines
+from aorbench.config import config_to_dict
+from aorbench.evaluate import EvalConfig
+from benchmarks import results
+from benchmarks.report import build_report, main
+from data.rendered_report import EXAMPLES_FILE
+from data.store import BeliefDataset, cache_root, save
+from methods.td3_vtm import DeterministicPolicy
+
+HORIZON = 4
+N_CLASSES = 4
+
+
+def npz(arrays: dict[str, np.ndarray]) -> bytes:
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def tiny_dataset() -> BeliefDataset:
+    """2 arms x test split x 2 tracks per object x 12 frames; beliefs lean to the true object."""
+    rng = np.random.default_rng(0)
+    frames, beliefs, track = [], [], 0
+    for arm in ("left", "right"):
+        for label in range(N_CLASSES):
+            for _ in range(2):
+                n = 12
+                frames.append(
+                    pd.DataFrame(
+                        {
+                            "track": track,
+                            "frame": np.arange(n),
+                            "position": np.arange(n) * 40.0,
+                            "label": label,
+                            "arm": arm,
+                            "split": "test",
+                        }
+                    )
+                )
+                raw = rng.dirichlet(np.ones(N_CLASSES), size=n)
+                raw[:, label] += rng.uniform(0.0, 0.6, size=n)
+                beliefs.append(raw / raw.sum(axis=1, keepdims=True))
+                track += 1
+    examples = {  # what a rendered build keeps for its contact sheet: 2 example tracks x 3 frames
+        "images": rng.integers(0, 255, size=(2, 3, 8, 8), dtype=np.uint8),
+        "positions": np.array([[0.0, 40.0, 80.0], [0.0, 40.0, 80.0]]),
+        "labels": np.array([0, 1]),
+        "arms": np.array(["left", "right"]),
+    }
+    return BeliefDataset(
+        pd.concat(frames, ignore_index=True),
+        np.concatenate(beliefs),
+        {"source": "synth"},
+        extras={EXAMPLES_FILE: npz(examples)},
+    )
+
+
+def evaluation(level: float, slope: float, seed: int) -> pd.DataFrame:
+    k = np.arange(HORIZON + 1)
+    noise = 0.004 * np.sin(seed + 3 * k)
+    accuracy = np.where(k == 0, 0.4, np.minimum(1.0, level + slope * k + noise))
+    return pd.DataFrame({"k": k, "accuracy": accuracy, "entropy": 1.3 - 0.2 * k + noise, "n_starts": 96})
+
+
+def curves(columns: dict[str, np.ndarray]) -> pd.DataFrame:
+    return pd.DataFrame({"step": 100 * np.arange(1, 11), **columns})
+
+
+RUNS = {
+    # (method, variant): (arms, seeds, accuracy level at k=1, slope, curves)
+    ("td3_vtm", "ours"): (("left",), 3, 0.62, 0.04, lambda s: curves({"episode_reward": np.linspace(-3, 2, 10) + s})),
+    ("td3_vtm", "uniform"): (
+        ("left",),
+        3,
+        0.55,
+        0.02,
+        lambda s: curves({"episode_reward": np.linspace(-3, 1, 10) + s}),
+    ),
+    ("single_view", "default"): (("left", "right"), 2, 0.40, 0.0, None),
+    ("oracle", "default"): (("left",), 1, 0.90, 0.02, None),
+    ("ppo_de", "c=0"): (
+        ("left",),
+        2,
+        0.5,
+        0.01,
+        lambda s: curves({"sigma_bar": np.geomspace(1.0, 0.05, 10) * (1 + 0.1 * s)}),
+    ),
+}
+
+
+def policy_for(method: str):
+    if method == "td3_vtm":
+        return DeterministicPolicy(N_CLASSES, (8,), 512.0)
+    return baselines.Oracle() if method == "oracle" else baselines.RandomContinuous()
+
+
+def write_synthetic_runs(root: Path, dataset_hash: str, runs: dict = RUNS) -> None:
+    for (method, variant), (arms, seeds, level, slope, make_curves) in runs.items():
+        for arm in arms:
+            for seed in range(seeds):
+                key = results.RunKey("synth", dataset_hash, "quick", method, variant, arm, seed)
+                results.write_run(
+                    root,
+                    key,
+                    config={
+                        "eval_config": config_to_dict(EvalConfig(horizon=HORIZON, seed=seed)),
+                        "dataset": {"name": "synth", "hash": dataset_hash, "options": {}},
+                    },
+                    evaluation=evaluation(level, slope, seed),
+                    curves=make_curves(seed) if make_curves else pd.DataFrame(),
+                    policy=policy_for(method),
+                    provenance={
+                        "code": {"commit": "0123abcd", "dirty": False},
+                        "packages": {"python": "3.11.9", "torch": "2.13.0"},
+                        "dataset": {"name": "synth", "hash": dataset_hash},
+                        "machine": {"node": "testbox", "platform": "Linux", "cpu_count": 2},
+                        "wall_time_s": {"train": 2.0 + seed, "eval": 0.5},
+                    },
+                )
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory):
+    """A results folder of synthetic runs on a tiny data set in the (test) cache, and its report."""
+    dataset = tiny_dataset()
+    save(dataset, cache_root() / "synth-reporttest")
+    results_folder = tmp_path_factory.mktemp("results")
+    write_synthetic_runs(results_folder / results.RUNS_SUBFOLDER, dataset.hash)
+    (results_folder / "bench").mkdir()
+    (results_folder / "bench" / "benchmarks.json").write_text(
+        json.dumps(
+            {
+                "machine_info": {"node": "testbox", "cpu": {"brand_raw": "Test CPU"}},
+                "commit_info": {"id": "0123abcd", "dirty": False},
+                "benchmarks": [
+                    {
+                        "fullname": "benchmarks/perf/test_env.py::test_step",
+                        "stats": {"mean": 0.0012, "stddev": 0.0001, "min": 0.0011, "rounds": 50},
+                    }
+                ],
+            }
+        )
+    )
+    out = tmp_path_factory.mktemp("report")
+    build_report(results_folder, out)
+    return results_folder, out
+
+
+def read_csv(out: Path, name: str) -> pd.DataFrame:
+    return pd.read_csv(out / "tables" / f"{name}.csv")
+
+
+def test_leaderboard_ranks_methods_and_marks_the_cheat(stored):
+    _, out = stored
+    board = (out / "tables" / "leaderboard_left.md").read_text().splitlines()
+    order = [line.split(" | ")[1] for line in board[2:]]
+    assert order == ["TD3-VTM", "Single view", "Oracle (cheats)"]
+    assert board[-1].startswith("| — |")
+    data = read_csv(out, "leaderboard_left")
+    mean = data[(data["method"] == "td3_vtm") & (data["statistic"] == "mean k=1..T")].iloc[0]
+    per_seed = [evaluation(0.62, 0.04, s).query("k >= 1")["accuracy"].mean() for s in range(3)]
+    assert mean["n_seeds"] == 3 and mean["mean"] == pytest.approx(np.mean(per_seed), abs=1e-6)
+    assert mean["ci_low"] <= mean["mean"] <= mean["ci_high"]
+    assert (out / "tables" / "leaderboard_left.tex").read_text().count(r"\toprule") == 1
+    assert (out / "tables" / "leaderboard_right.csv").exists()
+
+
+def test_claims_table_has_verdicts_and_names_missing_runs(stored):
+    _, out = stored
+    summary = read_csv(out, "claims_summary").set_index(["claim", "arm"])
+    assert summary.loc[("td3-fig9", "left"), "verdict"] == "holds"
+    assert summary.loc[("ppo-fig3-shrink", "left"), "verdict"] == "holds"
+    assert summary.loc[("td3-fig5-planning", "left"), "verdict"] == "not run"
+    assert "random/default (left)" in summary.loc[("td3-fig5-planning", "left"), "missing runs"]
+    assert summary.loc[("td3-fig9", "right"), "verdict"] == "not run"
+    details = read_csv(out, "claims")
+    row = details[(details["claim"] == "td3-fig9") & (details["arm"] == "left") & details["primary"]].iloc[0]
+    assert row["ci_low"] > 0 and row["horizon"] == HORIZON
+
+
+def test_figures_are_drawn_captioned_and_missing_ones_listed_with_a_command(stored):
+    _, out = stored
+    for name in ("td3-comparison", "td3-entropy", "td3-track", "sampling", "entropy"):
+        assert (out / "figures" / f"{name}.png").read_bytes()[:4] == b"\x89PNG", name
+        assert (out / "figures" / f"{name}.svg").read_text().lstrip().startswith("<?xml")
+    assert not (out / "figures" / "capacity.png").exists()
+    report = (out / "report.md").read_text()
+    assert "replicates TD3-VTM (Sun et al. 2023), Fig. 7" in report
+    assert "python -m benchmarks.replicate --only capacity --profile quick --dataset synth" in report
+    track = pd.read_csv(out / "figures" / "td3-track.csv")
+    assert list(track["k"]) == list(range(HORIZON + 1))
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= 5 and "<table>" in page
+    assert 'src="figures/' not in page
+
+
+def test_report_sections_and_provenance(stored):
+    _, out = stored
+    report = (out / "report.md").read_text()
+    for heading in (
+        "## Claims",
+        "## Leaderboard",
+        "## Figures",
+        "## Data set",
+        "## Methods",
+        "## Deviations and interpretations",
+        "## Provenance and cost",
+        "## Performance",
+        "## Not run",
+    ):
+        assert heading in report
+    assert "benchmarks/perf/test_env.py::test_step" in report
+    cost = read_csv(out, "cost")
+    assert cost["runs"].sum() == sum(len(arms) * seeds for arms, seeds, *_ in RUNS.values())
+    dataset = read_csv(out, "dataset")
+    assert dataset.loc[0, "tracks"] == 2 * 2 * N_CLASSES and dataset.loc[0, "images"] == 2 * 2 * N_CLASSES * 12
+    assert "0123abcd" in (out / "tables" / "provenance_commits.md").read_text()
+    assert (out / "figures" / "contact_sheet.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_rebuild_is_byte_identical_and_replaces_only_its_own_outputs(stored, tmp_path):
+    results_folder, first = stored
+    (tmp_path / "figures").mkdir()
+    (tmp_path / "figures" / "stale.png").write_bytes(b"old")
+    (tmp_path / "README.md").write_text("kept")
+    assert main(["--results", str(results_folder), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "README.md").read_text() == "kept"
+    (tmp_path / "README.md").unlink()
+    files = sorted(path.relative_to(first) for path in first.rglob("*") if path.is_file())
+    assert files == sorted(path.relative_to(tmp_path) for path in tmp_path.rglob("*") if path.is_file())
+    assert len(files) > 50
+    for relative in files:
+        assert (first / relative).read_bytes() == (tmp_path / relative).read_bytes(), relative
+
+
+def run_cli(args: list[str], capsys) -> tuple[int, str]:
+    status = main(args)
+    return status, capsys.readouterr().err
+
+
+def test_no_results_is_a_one_line_error(tmp_path, capsys):
+    status, err = run_cli(["--results", str(tmp_path / "nothing"), "--out", str(tmp_path / "out")], capsys)
+    assert status == 2 and err.count("\n") == 1 and err.startswith("error: no stored runs")
+    assert not (tmp_path / "out").exists()
+
+
+def test_mixed_data_sets_are_refused(tmp_path, capsys):
+    one = {("random", "default"): (("left",), 1, 0.5, 0.0, None)}
+    write_synthetic_runs(tmp_path / "res" / "runs", "aa" * 32, one)
+    write_synthetic_runs(tmp_path / "res" / "runs", "bb" * 32, one)
+    status, err = run_cli(["--results", str(tmp_path / "res"), "--out", str(tmp_path / "out")], capsys)
+    assert status == 2 and err.count("\n") == 1 and "mix results of different data sets" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_corrupt_run_folder_and_unknown_profile_are_refused(tmp_path, capsys):
+    write_synthetic_runs(tmp_path / "res" / "runs", "aa" * 32, {("random", "default"): (("left",), 2, 0.5, 0.0, None)})
+    status, err = run_cli(
+        ["--results", str(tmp_path / "res"), "--profile", "paper", "--out", str(tmp_path / "out")], capsys
+    )
+    assert status == 2 and "no runs of profile 'paper'" in err
+    folder = results.run_folders(tmp_path / "res" / "runs")[0]
+    (folder / results.EVALUATION_FILE).write_text("k,accuracy\n0,1.0\n")
+    status, err = run_cli(["--results", str(tmp_path / "res"), "--out", str(tmp_path / "out")], capsys)
+    assert status == 2 and err.count("\n") == 1 and folder.name in err and "checksum" in err
+    assert not (tmp_path / "out").exists()
