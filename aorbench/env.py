@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import torch
 
@@ -96,29 +96,35 @@ class Step:
 DEFAULT_LOG_FLOOR = math.log(1e-18)
 
 
-def fuse(
-    log_belief: torch.Tensor, log_frame_belief: torch.Tensor, log_floor: float = DEFAULT_LOG_FLOOR
-) -> tuple[torch.Tensor, torch.Tensor]:
+class Fused(NamedTuple):
+    """A fused belief in both forms, and its argmax (the prediction)."""
+
+    log_belief: torch.Tensor
+    belief: torch.Tensor
+    prediction: torch.Tensor
+
+
+def fuse(log_belief: torch.Tensor, log_frame_belief: torch.Tensor, log_floor: float = DEFAULT_LOG_FLOOR) -> Fused:
     """Naive-Bayes fusion (TD3 eq. 5), normalised product of beliefs in log space.
 
-    Returns the fused log belief and the belief itself (one exp serves both). Both are floored at
-    ``log_floor`` (as frame beliefs are): an object ruled out by many views stays recoverable, and
-    exp() never meets the denormal range, where it is ~50x slower.
+    One pass of each elementwise op serves the log belief, the belief and the prediction. Both
+    forms are floored at ``log_floor`` (as frame beliefs are): an object ruled out by many views
+    stays recoverable, and exp() never meets the denormal range, where it is ~50x slower.
     """
     combined = log_belief + log_frame_belief
-    shifted = combined - combined.amax(dim=-1, keepdim=True)
-    unnormalised = shifted.exp()
+    top, prediction = combined.max(dim=-1, keepdim=True)
+    unnormalised = (combined - top).exp_()
     total = unnormalised.sum(dim=-1, keepdim=True)
-    fused_log = (shifted - total.log()).clamp_min_(log_floor)
-    fused = (unnormalised / total).clamp_min_(math.exp(log_floor))
-    return fused_log, fused
+    fused_log = combined.sub_(top + total.log()).clamp_min_(log_floor)
+    fused = unnormalised.div_(total).clamp_min_(math.exp(log_floor))
+    return Fused(fused_log, fused, prediction.squeeze(-1))
 
 
 def entropy(log_belief: torch.Tensor, belief: torch.Tensor | None = None) -> torch.Tensor:
     """Shannon entropy (nats) of normalised log beliefs; finite because logs are floored."""
     if belief is None:
         belief = log_belief.exp()
-    return -(belief * log_belief).sum(dim=-1)
+    return -torch.linalg.vecdot(belief, log_belief)
 
 
 def entropy_reward(
@@ -229,7 +235,7 @@ class ViewpointPlanningVecEnv:
             elif start_frames.shape != rows.shape:
                 raise ValueError(f"start_frames has shape {tuple(start_frames.shape)}, expected {tuple(rows.shape)}")
             start_frames = start_frames.to(torch.int64)
-            log_belief, belief = fuse(
+            log_belief, belief, _ = fuse(
                 torch.zeros(rows.numel(), self.tracks.n_classes), self.tracks.log_beliefs[start_frames], self.log_floor
             )
             # Out of place: observations returned earlier (e.g. a Step's obs) must not change.
@@ -282,9 +288,9 @@ class ViewpointPlanningVecEnv:
             self.done = self.done | stop
         active = ~self.done
         frame = self.frames_after(move)
-        log_belief, belief = fuse(self.log_belief, self.tracks.log_beliefs[frame], self.log_floor)
+        log_belief, belief, prediction = fuse(self.log_belief, self.tracks.log_beliefs[frame], self.log_floor)
         new_entropy = entropy(log_belief, belief)
-        correct = log_belief.argmax(dim=-1) == self.label
+        correct = prediction == self.label
         if self.config.reward == "entropy":
             reward = entropy_reward(correct, self.entropy, new_entropy, self.config.entropy_tie)
         else:

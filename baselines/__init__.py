@@ -112,7 +112,7 @@ class Oracle(Policy):
         true_belief = torch.empty(env.num_envs, moves.numel())
         for index, move in enumerate(moves):
             frames = env.frames_after(move.expand(env.num_envs))
-            log_belief, _ = fuse(env.log_belief, tracks.log_beliefs[frames], env.log_floor)
+            log_belief = fuse(env.log_belief, tracks.log_beliefs[frames], env.log_floor).log_belief
             true_belief[:, index] = log_belief.gather(1, label).squeeze(1)
         best = true_belief.argmax(dim=1)
         return best if env.action_kind == "discrete" else moves[best]

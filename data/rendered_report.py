@@ -111,7 +111,7 @@ def recognition_curves(tracks: TrackSet, horizon: int, n_starts: int, seed: int)
                 # Every candidate move of every episode at once: (n_moves * count) lookups.
                 targets = (env.position[None, :] + ORACLE_MOVES[:, None]).reshape(-1)
                 candidates = nearest_frames(tracks, env.track.repeat(n_moves), targets)
-                fused, _ = fuse(env.log_belief.repeat(n_moves, 1), tracks.log_beliefs[candidates])
+                fused = fuse(env.log_belief.repeat(n_moves, 1), tracks.log_beliefs[candidates]).log_belief
                 true_belief = fused.gather(1, env.label.repeat(n_moves)[:, None]).reshape(n_moves, count)
                 moves = ORACLE_MOVES[true_belief.argmax(0)]
             env.step(moves)

@@ -26,7 +26,7 @@ def test_fusion_with_a_zero_in_one_frame_stays_finite(three_class_tracks: TrackS
     # object keeps a tiny but finite probability (the floor), so it can be recovered later.
     zero_frame = three_class_tracks.log_beliefs[3:4]
     assert torch.isfinite(zero_frame).all()
-    fused_log, fused = fuse(log([[0.5, 0.3, 0.2]]), zero_frame)
+    fused_log, fused, _ = fuse(log([[0.5, 0.3, 0.2]]), zero_frame)
     assert torch.isfinite(fused_log).all()
     assert 0 < fused[0, 0] < 1e-17
     assert torch.allclose(fused[0, 1:], torch.tensor([0.6, 0.4]), atol=1e-6)
