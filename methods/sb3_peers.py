@@ -189,7 +189,7 @@ DEFAULT_VARIANT = "td3"
 #: The budgets of the paper methods the peers stand beside (TD3-VTM's and PPO-DE's profiles).
 PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
     "smoke": {"total_timesteps": 300, "learning_starts": 128, "iterations": 2, "log_every": 100},
-    "quick": {"total_timesteps": 15_000, "iterations": 300},
+    "quick": {"total_timesteps": 1_500, "learning_starts": 500, "iterations": 40},
 }
 
 INTERPRETATIONS: dict[str, str] = {
