@@ -49,6 +49,7 @@ from tqdm.auto import tqdm
 from aorbench.config import config_to_dict
 from aorbench.errors import DataError
 from data.cnn_classifier import CNNConfig, train_cnn
+from data.rendered_report import EXAMPLES_FILE, contact_sheet_png, recognition_summary
 from data.rendered_scene import (
     ARM_AXES,
     UNITS_PER_TURN,
@@ -86,7 +87,9 @@ class RenderedConfig:
 
     Ranges ``(low, high)`` are uniform draws per scene. The defaults are calibrated so that the
     task is about as hard as GERMS is described: single-view test accuracy between 30% and 60%,
-    clearly higher after several views.
+    clearly higher after several views. Measured with seed 0 (left / right arm, test split):
+    single view 35% / 37%, after 12 random moves 50% / 54%, after 12 moves of a label-knowing
+    greedy oracle 84% / 84%, all views of a track fused 60% / 61%.
     """
 
     n_objects: int = 136
@@ -150,6 +153,8 @@ class RenderedConfig:
     """Scale of the hand (occluder; the same box for every scene); 0 renders no hand."""
     hand_grip: tuple[float, float] = (0.2, 0.5)
     """How far the hand reaches into the object's bounding sphere along the wrist axis."""
+    hand_albedo: tuple[float, float] = (0.15, 0.35)
+    """Grey level of the hand (darker than any object)."""
     example_objects: int = 6
     """Objects shown in the contact sheet (one track per arm each)."""
     example_frames: int = 8
@@ -173,7 +178,7 @@ class RenderedConfig:
             raise ValueError("field_of_view must lie in (0, 180) and camera_distance exceed 1 (the object's radius)")
         if not 0.0 <= self.camera_distance_jitter < 1.0 - 1.0 / self.camera_distance:
             raise ValueError("camera_distance_jitter must keep the camera outside the object")
-        for name in ("ambient", "diffuse", "specular", "albedo", "background_level", "hand_grip"):
+        for name in ("ambient", "diffuse", "specular", "albedo", "background_level", "hand_grip", "hand_albedo"):
             low, high = getattr(self, name)
             if not 0.0 <= low <= high <= 1.0:
                 raise ValueError(f"{name} must be a range (low, high) with 0 <= low <= high <= 1")
@@ -259,7 +264,7 @@ def draw_scene(rng: np.random.Generator, config: RenderedConfig) -> dict[str, An
         "albedo": rng.uniform(*config.albedo),
         "hand_half_extents": tuple(config.hand_size * extent for extent in HAND_HALF_EXTENTS),
         "hand_grip": rng.uniform(*config.hand_grip),
-        "hand_albedo": rng.uniform(0.15, 0.35),
+        "hand_albedo": rng.uniform(*config.hand_albedo),
         "background_seed": int(rng.integers(2**63)),
         "background_level": rng.uniform(*config.background_level),
         "background_gradient": config.background_gradient,
@@ -361,19 +366,20 @@ def render_images(
     shapes = [(sum(plan.n_frames for plan in object_plans), size, size) for object_plans in plans]
     outputs = [folder / f"object_{label:03d}.npz" for label in range(len(meshes))]
     todo = [
-        ObjectJob(mesh=mesh, plans=object_plans, output=output)
+        (ObjectJob(mesh=mesh, plans=object_plans, output=output), shape[0])
         for mesh, object_plans, output, shape in zip(meshes, plans, outputs, shapes, strict=True)
         if read_images(output, shape) is None
     ]
+    jobs = [job for job, _ in todo]
     cached = len(meshes) - len(todo)
     workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
     with tqdm(
-        total=sum(job_frames(job) for job in todo), desc="rendering", unit="frame", disable=not progress or not todo
+        total=sum(n_frames for _, n_frames in todo), desc="rendering", unit="frame", disable=not progress or not todo
     ) as bar:
         if workers == 1:
             renderer = SceneRenderer(size, config.field_of_view)
             try:
-                for job in todo:
+                for job in jobs:
                     bar.update(render_object(renderer, job))
             finally:
                 renderer.close()
@@ -381,7 +387,7 @@ def render_images(
             # spawn, not fork: the parent may hold torch's thread pools, which do not survive a fork.
             context = multiprocessing.get_context("spawn")
             with context.Pool(workers, initializer=start_worker, initargs=(size, config.field_of_view)) as pool:
-                for n_frames in pool.imap_unordered(render_job, todo):
+                for n_frames in pool.imap_unordered(render_job, jobs):
                     bar.update(n_frames)
     images = np.empty((sum(shape[0] for shape in shapes), size, size), dtype=np.uint8)
     begin = 0
@@ -392,10 +398,6 @@ def render_images(
         images[begin : begin + shape[0]] = stored
         begin += shape[0]
     return images, cached
-
-
-def job_frames(job: ObjectJob) -> int:
-    return sum(plan.n_frames for plan in job.plans)
 
 
 # 4-5. Beliefs and manifest -------------------------------------------------------------------
@@ -429,8 +431,6 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
 
 def build(config: RenderedConfig, workers: int | None = None, progress: bool = True) -> BeliefDataset:
     """Render, train the classifier and return the belief data set (uncached; see ``data.registry``)."""
-    from data.rendered_report import contact_sheet_png, recognition_summary
-
     started = time.perf_counter()
     meshes, skipped = select_meshes(config)
     frames, plans = plan_tracks(config, len(meshes))
@@ -469,6 +469,5 @@ def build(config: RenderedConfig, workers: int | None = None, progress: bool = T
         "classifier": classified - rendered,
         "total": time.perf_counter() - started,
     }
-    extras = {"examples.npz": npz_bytes(examples)}
-    extras["contact_sheet.png"] = contact_sheet_png(examples)
+    extras = {EXAMPLES_FILE: npz_bytes(examples), "contact_sheet.png": contact_sheet_png(examples)}
     return BeliefDataset(frames, result.beliefs, manifest, extras=extras)

@@ -1,11 +1,10 @@
 """The scene of the rendered data set: meshes, track plans and pybullet's CPU renderer.
 
-This module is what a render worker process imports, so it needs only numpy and pybullet (no
-torch): a worker starts fast and holds no thread pool. Everything random is decided beforehand,
-in the parent, as a :class:`TrackPlan` per track; rendering a plan is a pure function of it, so
-any worker renders any object to the same pixels.
+This module is what a render worker process runs, so it imports only numpy and pybullet.
+Everything random is decided beforehand, in the parent, as a :class:`TrackPlan` per track;
+rendering a plan is a pure function of it, so any worker renders any object to the same pixels.
 
-Geometry (right-handed, metres are object radii): the object's bounding sphere has radius 1 and
+Geometry (right-handed, lengths in object radii): the object's bounding sphere has radius 1 and
 turns about the wrist axis of the arm through the origin; the head camera looks at the origin
 from ``-y`` with ``+z`` up, so image right is ``+x``. The hand is a box on the wrist axis that
 grips the object from the side the axis comes from, and turns with it.
@@ -278,6 +277,7 @@ class SceneRenderer:
                 lightDirection=list(plan.light_direction),
                 lightColor=[1.0, 1.0, 1.0],
                 lightDistance=10.0,
+                # Shadows double the render time (measured 0.43 to 0.84 ms a frame).
                 shadow=0,
                 lightAmbientCoeff=plan.ambient,
                 lightDiffuseCoeff=plan.diffuse,
