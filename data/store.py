@@ -186,6 +186,7 @@ def save(dataset: BeliefDataset, path: Path) -> None:
         (staging / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
         for name, content in dataset.extras.items():
             (staging / name).write_bytes(content)
+        staging.chmod(0o755)  # mkdtemp makes it owner-only; a data set is for every user
         if path.exists():
             shutil.rmtree(path)
         os.replace(staging, path)
