@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import methods
+from aorbench.config import replace_checked
 from aorbench.errors import ConfigError
 from aorbench.policy import Policy
 from aorbench.record import TrainingRecord
@@ -55,6 +56,20 @@ class MethodEntry:
     def check_variant(self, variant: str) -> None:
         if variant not in self.variants:
             raise ConfigError(f"method {self.name} has no variant {variant!r} (choose from {', '.join(self.variants)})")
+
+    def canonical_variant(self, variant: str) -> str:
+        """The first variant (in ``variants`` order) whose config equals ``variant``'s.
+
+        Figures reuse configurations under their own names (PPO-DE's ``c=0.3`` is
+        ``BL+SSDN+ER(c=0.3)``, TD3-VTM's ``ours-K1e6`` is ``ours``): such a run is trained once,
+        under the canonical name, and every study that names an alias reads that run. Equal
+        variants stay equal under any profile budget or user override, both applied on top.
+        """
+        self.check_variant(variant)
+        config = replace_checked(self.config_cls(), self.variants[variant])
+        return next(
+            name for name, overrides in self.variants.items() if replace_checked(self.config_cls(), overrides) == config
+        )
 
 
 # Baselines as pseudo-methods -----------------------------------------------------------------------

@@ -224,9 +224,7 @@ def build_grid(
             pairs[(entry.method, entry.variant)] = None
     for method, variant in extra_runs:
         entry = catalog.get_entry(method)
-        variant = variant or entry.default_variant
-        entry.check_variant(variant)
-        pairs[(method, variant)] = None
+        pairs[(method, entry.canonical_variant(variant or entry.default_variant))] = None
     runs: list[RunSpec] = []
     folders: dict[str, RunKey] = {}
     for method, variant in pairs:

@@ -73,7 +73,8 @@ class Study:
 
 @dataclass(frozen=True)
 class ResolvedEntry:
-    """An entry with its variant resolved to the method's own name for it."""
+    """An entry with its variant resolved to the method's canonical name for it
+    (:meth:`~benchmarks.catalog.MethodEntry.canonical_variant`: an alias reads the run it equals)."""
 
     method: str
     variant: str
@@ -297,6 +298,7 @@ def resolve(study: Study) -> tuple[ResolvedEntry, ...]:
             raise StudyUnavailable(
                 f"study {study.name} is unavailable: method {entry.method} has no variant {variant!r}"
             )
+        variant = method.canonical_variant(variant)
         resolved.append(ResolvedEntry(entry.method, variant, entry.label, entry.group, method.cheats))
     if study.open_to_new_methods:
         named = methods_named_by_studies()

@@ -151,7 +151,7 @@ DEFAULT_VARIANT = "original"
 
 PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
     "smoke": {"iterations": 300, "log_every": 100},
-    "quick": {"iterations": 2_000},
+    "quick": {"iterations": 1_500},
 }
 
 INTERPRETATIONS: dict[str, str] = {

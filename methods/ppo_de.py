@@ -187,7 +187,7 @@ DEFAULT_VARIANT = "full"
 
 PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
     "smoke": {"iterations": 2},
-    "quick": {"iterations": 100},
+    "quick": {"iterations": 60},
 }
 
 INTERPRETATIONS: dict[str, str] = {

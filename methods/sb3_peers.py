@@ -189,7 +189,7 @@ DEFAULT_VARIANT = "td3"
 #: The budgets of the paper methods the peers stand beside (TD3-VTM's and PPO-DE's profiles).
 PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
     "smoke": {"total_timesteps": 300, "learning_starts": 128, "iterations": 2, "log_every": 100},
-    "quick": {"total_timesteps": 1_500, "learning_starts": 500, "iterations": 40},
+    "quick": {"total_timesteps": 1_000, "learning_starts": 300, "iterations": 30},
 }
 
 INTERPRETATIONS: dict[str, str] = {
@@ -495,6 +495,11 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> Policy
         )
     vec_env = make_vec_env(env, config.bootstrap_at_horizon)
     model = build_model(config, vec_env, seed)
+    from stable_baselines3.common.logger import Logger
+
+    # SB3's default logger makes a timestamped folder in the temp directory on every run, even
+    # with nothing to write: statistics reach the TrainingRecord through the callback instead.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     progress = on_sb3_base(TrainingProgress, "stable_baselines3.common.callbacks", "BaseCallback")
     model.learn(
         total_timesteps=config.timesteps, callback=progress(vec_env, record, config.log_every), log_interval=None

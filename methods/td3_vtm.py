@@ -169,7 +169,7 @@ DEFAULT_VARIANT = "ours"
 
 PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
     "smoke": {"total_steps": 300, "learning_starts": 128, "log_every": 100},
-    "quick": {"total_steps": 1_500, "learning_starts": 500},
+    "quick": {"total_steps": 1_000, "learning_starts": 300},
 }
 
 
