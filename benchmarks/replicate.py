@@ -30,6 +30,7 @@ import logging
 import math
 import os
 import sys
+import time
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -41,7 +42,7 @@ from tqdm.auto import tqdm
 from aorbench.config import parse_overrides
 from aorbench.errors import AorError, ConfigError, DataError, cli_entry
 from aorbench.nn import set_threads
-from benchmarks import catalog
+from benchmarks import catalog, sessions
 from benchmarks.executors import RunFailure, default_workers, execute_run, git_commit, make_executor
 from benchmarks.grid import (
     SEMANTIC_SECTIONS,
@@ -125,7 +126,8 @@ def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dry-run",
         action="store_true",
-        help="print the grid (done / to do) and a wall-time estimate from a short calibration; train nothing",
+        help="print the grid (done / to do) and a wall-time estimate from a short calibration; train nothing "
+        "(the estimate is kept under RESULTS/estimates/, and the report sets it beside the measured wall time)",
     )
 
 
@@ -280,6 +282,9 @@ def run_plan(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> li
             return failures
         code = git_commit()
         spec_of = {spec.key: spec for spec in to_do}
+        run_seconds: dict[str, float] = {}
+        started_utc = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        started = time.monotonic()
         bar = tqdm(total=len(to_do), desc="runs", unit="run", file=sys.stderr, dynamic_ncols=True)
         for outcome in executor.run(to_do, plan.dataset, dataset, code):
             if isinstance(outcome, RunFailure):
@@ -297,10 +302,43 @@ def run_plan(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> li
                     policy=outcome.policy,
                     provenance=outcome.provenance,
                 )
+                run_seconds[outcome.key.folder_name] = sum(outcome.provenance["wall_time_s"].values())
                 bar.set_postfix_str(f"{outcome.key.method}/{outcome.key.variant} s{outcome.key.seed}", refresh=False)
             bar.update()
         bar.close()
+        _record_session(plan, args, started_utc, time.monotonic() - started, run_seconds, len(failures))
     return failures
+
+
+def _record_session(
+    plan: Plan, args: argparse.Namespace, started_utc: str, wall_s: float, run_seconds: dict[str, float], failed: int
+) -> None:
+    """Append the session's cost, with the last dry run's estimate of exactly these runs if it made one."""
+    results = Path(args.results)
+    estimates = sessions.estimated_runs(
+        sessions.estimate_path(results, plan.dataset.name, plan.dataset.hash, plan.profile.name)
+    )
+    workers = (args.workers or default_workers()) if args.executor == "local" else args.workers
+    estimated = None
+    if run_seconds and workers and all(name in estimates for name in run_seconds):
+        estimated = makespan([estimates[name] for name in run_seconds], workers)
+    sessions.append_session(
+        results,
+        {
+            "started_utc": started_utc,
+            "dataset": plan.dataset.name,
+            "dataset_hash": plan.dataset.hash,
+            "profile": plan.profile.name,
+            "executor": args.executor,
+            "workers": workers,
+            "runs": len(run_seconds),
+            "failed": failed,
+            "wall_s": wall_s,
+            "compute_s": sum(run_seconds.values()),
+            "longest_run_s": max(run_seconds.values(), default=0.0),
+            "estimated_wall_s": estimated,
+        },
+    )
 
 
 def _write_failure(results: Path, failure: RunFailure) -> None:
@@ -412,7 +450,7 @@ def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> Non
     measured = _measured_seconds(plan.runs_root)
     timings = calibrate(plan, dataset) if to_do else {}
     rows: dict[tuple[str, str], list[int | float]] = {}
-    estimates = []
+    estimates: dict[str, float] = {}
     for spec in plan.grid.runs:
         row = rows.setdefault((spec.key.method, spec.key.variant), [0, 0, 0.0])
         if spec.key in plan.done:
@@ -423,19 +461,23 @@ def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> Non
             seconds = timings[spec.key.method].estimate(spec, len(dataset.rows(spec.key.arm, "test")))
         row[1] += 1
         row[2] += seconds
-        estimates.append(seconds)
+        estimates[spec.key.folder_name] = seconds
     width = max([len("method / variant"), *(len(f"{m} / {v}") for m, v in rows)])
     print(f"{'method / variant':<{width}}  done  to do  est. run-s")
     for (method, variant), (done, pending, seconds) in rows.items():
         print(f"{method + ' / ' + variant:<{width}}  {done:4d}  {pending:5d}  {seconds:10.1f}")
     workers = args.workers or default_workers()
     plural = "s" if workers != 1 else ""
+    wall_s = makespan(list(estimates.values()), workers)
+    if estimates:
+        path = sessions.estimate_path(Path(args.results), plan.dataset.name, plan.dataset.hash, plan.profile.name)
+        sessions.write_estimate(path, workers, estimates, wall_s)
     print(
         f"{len(plan.grid.runs)} runs ({plan.profile.name} profile, {plan.dataset.name}-{plan.dataset.hash[:8]}, "
         f"studies: {', '.join(plan.grid.studies) or 'none'}): {len(plan.done)} done, {len(to_do)} to do"
     )
     print(
-        f"estimated wall time: {_duration(makespan(estimates, workers))} on {workers} worker{plural} "
+        f"estimated wall time: {_duration(wall_s)} on {workers} worker{plural} "
         f"(smoke runs timed on this machine with each budget field doubled in turn, extrapolated to each run's "
         f"budget and starting views; measured times of finished runs where there are any)"
     )

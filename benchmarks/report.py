@@ -43,7 +43,7 @@ from aorbench.config import config_from_dict
 from aorbench.errors import AorError, DataError, cli_entry
 from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
-from benchmarks import catalog, figures, results, tables
+from benchmarks import catalog, figures, results, sessions, tables
 from benchmarks.claims import CLAIMS, CurvesByRun, ResultTables, evaluate_claims
 from benchmarks.figures import FigureOutput
 from benchmarks.profiles import PROFILES
@@ -558,7 +558,16 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
 
     provenance = tables.provenance_tables(stored.provenance)
     cost = tables.cost_table(runs)
+    recorded = sessions.load_sessions(stored.results_folder)
+    scheduling = tables.sessions_table(
+        recorded[(recorded["profile"] == stored.profile) & (recorded["dataset_hash"] == stored.dataset_hash)]
+    )
     blocks += [Heading(2, "Provenance and cost"), *(TableBlock(table) for table in provenance), TableBlock(cost)]
+    blocks.append(
+        TableBlock(scheduling)
+        if scheduling
+        else Text("No grid session of this profile has run to its end in this results folder yet.")
+    )
     blocks.append(Heading(2, "Performance"))
     blocks.append(
         TableBlock(performance)
@@ -574,6 +583,8 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
         next(i for i, block in enumerate(blocks) if isinstance(block, Heading) and block.level == 2), Contents(sections)
     )
     made += claim_tables + board_tables + data_tables + method_tables + protocol + [deviations, *provenance, cost]
+    if scheduling:
+        made.append(scheduling)
     made += [performance] if performance else []
     for table in made:
         files.update({path: content.encode() for path, content in table.files().items()})

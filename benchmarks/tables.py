@@ -619,6 +619,40 @@ def cost_table(runs: pd.DataFrame) -> Table:
     )
 
 
+def sessions_table(frame: pd.DataFrame) -> Table | None:
+    """Each grid session: wall time against the ideal compute / workers (the scheduling check: longest
+    runs first, no idle worker, no serial tail) and against the ``--dry-run`` estimate; None if none."""
+    if frame.empty:
+        return None
+    rows = []
+    for r in frame.itertuples(index=False):
+        workers = r.workers if r.workers and r.workers > 0 else None
+        ideal = max(r.compute_s / workers, r.longest_run_s) if workers else None
+        estimated = r.estimated_wall_s if r.estimated_wall_s is not None and pd.notna(r.estimated_wall_s) else None
+        rows.append(
+            {
+                "started (UTC)": r.started_utc,
+                "profile": r.profile,
+                "runs": str(r.runs),
+                "workers": MISSING if workers is None else str(workers),
+                "wall s": number(r.wall_s, 0),
+                "compute s": number(r.compute_s, 0),
+                "ideal s": MISSING if ideal is None else number(ideal, 0),
+                "wall / ideal": MISSING if not ideal else number(r.wall_s / ideal, 2),
+                "estimated s": MISSING if estimated is None else number(estimated, 0),
+                "wall / estimated": MISSING if not estimated else number(r.wall_s / estimated, 2),
+            }
+        )
+    columns = list(rows[0])
+    return Table(
+        "sessions",
+        "Grid sessions: wall time against the ideal max(compute / workers, longest run) and against the "
+        "--dry-run estimate of the same runs",
+        _frame(rows, columns),
+        frame,
+    )
+
+
 def performance_table(bench_files: Sequence[Path]) -> Table | None:
     """The pytest-benchmark JSON files under ``results/bench/``; None if there are none."""
     rows = []

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import methods
-from benchmarks import ablation, replicate, results
+from benchmarks import ablation, replicate, results, sessions, tables
 from benchmarks.grid import DatasetRef, build_grid
 from benchmarks.profiles import get_profile
 from benchmarks.studies import STUDIES
@@ -122,7 +122,7 @@ def test_a_changed_config_is_refused_on_stored_runs(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("own_budget", [True, False], ids=["training_budget", "budget-fields"])
-def test_dry_run_lists_the_grid_and_writes_nothing(capsys, tmp_path, monkeypatch, own_budget):
+def test_dry_run_lists_the_grid_and_trains_nothing(capsys, tmp_path, monkeypatch, own_budget):
     if not own_budget:  # calibrate through the budget fields, as for a method without the hook
         monkeypatch.delattr(cem_linear, "training_budget")
     argv = _args(tmp_path, "--method", "cem_linear", "--method", "oracle", "--seeds", "2", "--dry-run")
@@ -130,7 +130,23 @@ def test_dry_run_lists_the_grid_and_writes_nothing(capsys, tmp_path, monkeypatch
     out = capsys.readouterr().out
     assert "cem_linear / default" in out and "oracle / default" in out
     assert "4 runs" in out and "0 done, 4 to do" in out and "estimated wall time:" in out
-    assert not (tmp_path / "results").exists()
+    assert not (tmp_path / "results" / "runs").exists() and not (tmp_path / "results" / "sessions.jsonl").exists()
+    (estimate,) = (tmp_path / "results" / "estimates").iterdir()
+    per_run = sessions.estimated_runs(estimate)
+    assert len(per_run) == 4 and all(seconds > 0 for seconds in per_run.values())
+
+
+def test_a_session_records_its_cost_beside_the_dry_run_estimate(capsys, tmp_path):
+    argv = _args(tmp_path, "--method", "cem_linear", "--method", "random", "--seeds", "2", "--workers", "1")
+    assert replicate.main([*argv, "--dry-run"]) == 0
+    assert replicate.main(argv) == 0
+    assert replicate.main(argv) == 0  # nothing left to do: no session line
+    (session,) = sessions.load_sessions(tmp_path / "results").itertuples(index=False)
+    assert session.runs == 4 and session.failed == 0 and session.workers == 1 and session.profile == "smoke"
+    assert 0 < session.longest_run_s <= session.compute_s <= session.wall_s * session.workers + 1e-9
+    assert session.estimated_wall_s > 0
+    table = tables.sessions_table(sessions.load_sessions(tmp_path / "results"))
+    assert table.display.shape[0] == 1 and "wall / ideal" in table.display.columns
 
 
 def test_calibrated_estimates_scale_with_work_and_starts(example_registered):
