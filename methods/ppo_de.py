@@ -108,6 +108,9 @@ class Config:
     """N, trajectories collected per iteration (sec. 5.1)."""
     horizon: int = 12
     """T, moves per trajectory (sec. 5.1)."""
+    boundary: Literal["clip", "wrap"] = "clip"
+    """Unstated: a target beyond the track's range takes the nearest available pose (the common
+    protocol's rule, E-TRPO IV-D) or wraps around it (the original DQL code)."""
     minibatch_size: int = 128
     """M, samples per minibatch of eq. 10 and eq. 12 (sec. 5.1)."""
     policy_epochs: int = 1
@@ -191,6 +194,13 @@ PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
 }
 
 INTERPRETATIONS: dict[str, str] = {
+    "boundary": (
+        "Unstated. The common protocol (E-TRPO IV-D, DESIGN.md) takes the nearest available pose, so training does "
+        "too; boundary='wrap' is the original code's rule. It matters on synth: a policy that sees only the belief "
+        "cannot know where on the track it is, and under nearest-pose every constant move runs into the track's end "
+        "(k = 12 on synth's left arm: constant moves of 64-512 units 0.50-0.63, random 0.68), so learned policies "
+        "trail random there; under wrap constant moves of 128-400 units score 0.79 against random's 0.74."
+    ),
     "stage_time_unit": (
         "The unit of the training time t in eq. 8 is not stated. Counted in single iterations, "
         "sigma_L(t) = 106 - floor(max(t - 3, 0) / 3) * 14 is negative from t = 27 on, so the schedule "
@@ -543,7 +553,9 @@ class GaussianPolicy(Policy):
 def training_env(config: Config) -> TrainingEnv:
     """N = 128 episodes of T = 12 continuous moves, no early stop (sec. 3, 5.1); eq. 9's strict decrease."""
     return TrainingEnv(
-        env=EnvConfig(horizon=config.horizon, threshold=None, actions="continuous", entropy_tie="zero"),
+        env=EnvConfig(
+            horizon=config.horizon, threshold=None, actions="continuous", entropy_tie="zero", boundary=config.boundary
+        ),
         num_envs=config.num_trajectories,
     )
 

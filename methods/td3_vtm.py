@@ -82,6 +82,9 @@ class Config:
     """T_max, moves per episode (sec. 4.2.3)."""
     threshold: float | None = 0.99
     """Episodes stop once the top belief reaches this (sec. 2, 4.2.3)."""
+    boundary: Literal["clip", "wrap"] = "clip"
+    """Unstated: a target beyond the track's range takes the nearest available pose (the common
+    protocol's rule, E-TRPO IV-D) or wraps around it (the original DQL code)."""
     actor_lr: float = 1e-4
     """Adam learning rate alpha of the policy network (sec. 4.2.3)."""
     critic_lr: float = 1e-3
@@ -174,6 +177,13 @@ PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
 
 
 INTERPRETATIONS: dict[str, str] = {
+    "boundary": (
+        "Unstated. The common protocol (E-TRPO IV-D, DESIGN.md) takes the nearest available pose, so training does "
+        "too; boundary='wrap' is the original code's rule. It matters on synth: a policy that sees only the belief "
+        "cannot know where on the track it is, and under nearest-pose every constant move runs into the track's end "
+        "(k = 12 on synth's left arm: constant moves of 64-512 units 0.50-0.63, random 0.68), so learned policies "
+        "trail random there; under wrap constant moves of 128-400 units score 0.79 against random's 0.74."
+    ),
     "total_steps": (
         "The paper gives no number of training steps. Algorithm 1's T counts moves, one update each. On "
         "the default synth data set (left arm, seed 0, the paper's networks) test accuracy at k = T "
@@ -234,7 +244,13 @@ def training_budget(config: Config) -> float:
 def training_env(config: Config) -> TrainingEnv:
     """Continuous moves, T_max = 12 and the 0.99 threshold (sec. 4.2.3); eq. 6's strict decrease."""
     return TrainingEnv(
-        env=EnvConfig(horizon=config.horizon, threshold=config.threshold, actions="continuous", entropy_tie="zero"),
+        env=EnvConfig(
+            horizon=config.horizon,
+            threshold=config.threshold,
+            actions="continuous",
+            entropy_tie="zero",
+            boundary=config.boundary,
+        ),
         num_envs=config.num_envs,
     )
 

@@ -256,10 +256,11 @@ def test_a_ci_sized_run_beats_the_random_baseline(small_synth):
     """PPO's learning (rollout, GAE, eq. 10-12) with BL's sigma = 100, sampling at test time.
 
     The run trains on the test split and is scored there at k = T from every frame: this checks
-    that the optimiser learns the task it is given. (The train split's beliefs come from the
-    classifier that was fitted to those frames, so they are far more confident than the test
-    split's; how a policy transfers across that gap is a property of the data, measured by the
-    harness, not a learning check.) Random scores about 0.68 here; this run about 0.71.
+    that the optimiser learns the task it is given (random about 0.68 here, this run about 0.71).
+    Trained on the train split and scored on test, runs of this size do not beat random: measured
+    under boundary="wrap" 0.70-0.73 against 0.72 (seeds 0-2, 100-200 iterations), and under the
+    nearest-pose rule no belief-only constant move beats random on synth at all (the ``boundary``
+    interpretation of methods.ppo_de). How policies transfer is measured by the harness.
     """
     tracks = TrackSet.from_dataset(small_synth, "left", "test")
     config = replace_checked(Config(), {**ppo_de.VARIANTS["BL(sigma=100)"], **CI_RUN})

@@ -284,12 +284,8 @@ def test_td3_vtm_learns_a_state_dependent_move():
 
 
 def test_short_synth_run_trains_and_evaluates(small_synth):
-    """A CI-sized run on the reduced synth data set, end to end through the shared evaluator.
-
-    Not a comparison with random: on synth short TD3-VTM runs do not beat the random baseline
-    (seeds 0/1, 4000 transitions: accuracy at k = T 0.58/0.64 against 0.68; at 1500 transitions
-    the policy barely moves). The learning check of the algorithm is the bandit test above.
-    """
+    """A small run on the reduced synth data set, end to end through the shared evaluator (the
+    learning check against random is the next test)."""
     train_tracks = TrackSet.from_dataset(small_synth, "left", "train")
     test_tracks = TrackSet.from_dataset(small_synth, "left", "test")
     policy, record = short_train(
@@ -310,3 +306,34 @@ def test_short_synth_run_trains_and_evaluates(small_synth):
     assert last["updates"] == 1500 - 500 + 1 and all(  # one update per transition from the 500th
         math.isfinite(last[name]) for name in ("critic_loss", "td_error", "rho")
     )
+
+
+def test_a_ci_sized_run_beats_the_random_baseline_on_synth():
+    """The paper's networks and hyper-parameters, 5,000 moves (20,000 by default) on the default synth
+    data set, trained on the train split and scored at k = T on the test split against random.
+
+    Both under ``boundary="wrap"`` (the original code's mechanics). Under the default nearest-pose
+    rule no policy that sees only the belief can beat random on synth: it cannot know where on the
+    track it is, and every constant move runs into the track's end (measured at k = 12: constant
+    moves of 64-512 units score 0.50-0.63, random 0.68). With wrap a well-chosen constant move
+    scores 0.74-0.79 and random 0.74, so beating random means TD3-VTM has learned a good move.
+    Measured: 0.77-0.78 at 4,000-6,000 moves (seeds 0, 1, 3), random 0.73; the actor's moves
+    settle on one large step (|mean| 340-450 units).
+    """
+    from baselines import RandomContinuous
+    from data.registry import load_dataset
+
+    dataset = load_dataset("synth")
+    train_tracks = TrackSet.from_dataset(dataset, "left", "train")
+    test_tracks = TrackSet.from_dataset(dataset, "left", "test")
+    config = replace_checked(Config(), {"boundary": "wrap", "total_steps": 5000, "log_every": 1000})
+    setup = td3_vtm.training_env(config)
+    env = ViewpointPlanningVecEnv(train_tracks, setup.env, num_envs=setup.num_envs, seed=0)
+    record = TrainingRecord()
+    policy = td3_vtm.train(env, config, 0, record)
+    protocol = EvalConfig(boundary="wrap", max_starts=4000, seed=0)
+    learned = evaluate(policy, test_tracks, protocol).table["accuracy"].iloc[-1]
+    random = evaluate(RandomContinuous(), test_tracks, protocol).table["accuracy"].iloc[-1]
+    assert learned > random + 0.01, (learned, random)
+    rewards = [row["episode_reward"] for row in record.rows]
+    assert rewards[-1] > rewards[0], rewards
