@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import torch
+from torch import nn
 
 from aorbench.errors import AorError
 
@@ -56,13 +57,26 @@ class Policy(abc.ABC):
         """JSON-able constructor arguments besides tensors."""
         return {}
 
-    def tensors(self) -> dict[str, torch.Tensor]:
-        """Learned tensors (e.g. a network's state dict)."""
+    def networks(self) -> dict[str, nn.Module]:
+        """The policy's learned modules by name; the default :meth:`tensors` and :meth:`from_saved`
+        store and restore them, so a network policy only names its networks and constructor arguments."""
         return {}
+
+    def tensors(self) -> dict[str, torch.Tensor]:
+        """Learned tensors: every network's state dict, keys prefixed by the network's name."""
+        return {
+            f"{name}.{key}": value
+            for name, network in self.networks().items()
+            for key, value in network.state_dict().items()
+        }
 
     @classmethod
     def from_saved(cls, config: dict[str, Any], tensors: dict[str, torch.Tensor]) -> Policy:
-        return cls(**config)
+        policy = cls(**config)
+        for name, network in policy.networks().items():
+            prefix = f"{name}."
+            network.load_state_dict({k.removeprefix(prefix): v for k, v in tensors.items() if k.startswith(prefix)})
+        return policy
 
 
 def save_policy(policy: Policy, path: Path) -> None:

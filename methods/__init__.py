@@ -15,7 +15,9 @@ A method module exposes:
   from generators seeded by it) on a :class:`~aorbench.env.ViewpointPlanningVecEnv` (or any env
   with the same declared interface), logging curves into ``record``
   (:class:`~aorbench.record.TrainingRecord`); the returned policy is registered with
-  :func:`~aorbench.policy.register_policy` so runs can store and reload it;
+  :func:`~aorbench.policy.register_policy` so runs can store and reload it (a network policy
+  names its modules in ``networks()`` and its constructor arguments in ``config_dict()``; the
+  base class saves and restores the weights);
 - ``PAPER``: the paper's short citation, and ``INTERPRETATIONS: dict[str, str]``: for every
   ``Config`` field where the paper is ambiguous, why the default was chosen (the report's
   "deviations and interpretations" section is built from these).

@@ -265,14 +265,8 @@ class EpsilonGreedyPolicy(Policy):
             "epsilon": self.epsilon,
         }
 
-    def tensors(self) -> dict[str, torch.Tensor]:
-        return dict(self.q.state_dict())
-
-    @classmethod
-    def from_saved(cls, config: dict[str, Any], tensors: dict[str, torch.Tensor]) -> EpsilonGreedyPolicy:
-        policy = cls(**config)
-        policy.q.load_state_dict(tensors)
-        return policy
+    def networks(self) -> dict[str, nn.Module]:
+        return {"q": self.q}
 
 
 # Training ----------------------------------------------------------------------------------------------------

@@ -535,19 +535,8 @@ class GaussianPolicy(Policy):
             "action": self.action,
         }
 
-    def tensors(self) -> dict[str, torch.Tensor]:
-        tensors = {f"mean.{name}": value for name, value in self.mean_net.state_dict().items()}
-        if self.std_net is not None:
-            tensors.update({f"std.{name}": value for name, value in self.std_net.state_dict().items()})
-        return tensors
-
-    @classmethod
-    def from_saved(cls, config: dict[str, Any], tensors: dict[str, torch.Tensor]) -> GaussianPolicy:
-        policy = cls(**config)
-        policy.mean_net.load_state_dict({k[5:]: v for k, v in tensors.items() if k.startswith("mean.")})
-        if policy.std_net is not None:
-            policy.std_net.load_state_dict({k[4:]: v for k, v in tensors.items() if k.startswith("std.")})
-        return policy
+    def networks(self) -> dict[str, nn.Module]:
+        return {"mean": self.mean_net} if self.std_net is None else {"mean": self.mean_net, "std": self.std_net}
 
 
 def training_env(config: Config) -> TrainingEnv:

@@ -565,14 +565,8 @@ class _PeerPolicy(Policy):
     def config_dict(self) -> dict[str, Any]:
         return {"algorithm": self.algorithm, "obs_dim": self.obs_dim, "hidden_sizes": list(self.hidden_sizes)}
 
-    def tensors(self) -> dict[str, torch.Tensor]:
-        return dict(acting_network(self.algorithm, self.sb3_policy).state_dict())
-
-    @classmethod
-    def from_saved(cls, config: dict[str, Any], tensors: dict[str, torch.Tensor]) -> _PeerPolicy:
-        policy = cls(**config)
-        acting_network(policy.algorithm, policy.sb3_policy).load_state_dict(tensors)
-        return policy
+    def networks(self) -> dict[str, nn.Module]:
+        return {self.algorithm: acting_network(self.algorithm, self.sb3_policy)}
 
 
 @register_policy("sb3")

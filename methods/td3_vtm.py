@@ -480,14 +480,8 @@ class DeterministicPolicy(Policy):
     def config_dict(self) -> dict[str, Any]:
         return {"obs_dim": self.obs_dim, "hidden_sizes": list(self.hidden_sizes), "action_scale": self.action_scale}
 
-    def tensors(self) -> dict[str, torch.Tensor]:
-        return dict(self.actor.state_dict())
-
-    @classmethod
-    def from_saved(cls, config: dict[str, Any], tensors: dict[str, torch.Tensor]) -> DeterministicPolicy:
-        policy = cls(**config)
-        policy.actor.load_state_dict(tensors)
-        return policy
+    def networks(self) -> dict[str, nn.Module]:
+        return {"actor": self.actor}
 
 
 def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> DeterministicPolicy:

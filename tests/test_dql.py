@@ -89,7 +89,7 @@ def test_no_update_before_learning_starts(three_class_tracks):
         torch.manual_seed(0)
         initial = dql.make_q_network(3, (32, 32), 10)
     for name, tensor in initial.state_dict().items():
-        assert torch.equal(tensor, untrained.tensors()[name])
+        assert torch.equal(tensor, untrained.q.state_dict()[name])
     assert "loss" not in record.rows[-1]
 
 
