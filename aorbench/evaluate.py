@@ -9,6 +9,7 @@ views and T apply to every method; a stopped episode keeps its frozen belief.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import pandas as pd
@@ -27,8 +28,9 @@ class EvalConfig:
     """T moves from each start (TD3 and PPO-DE figures go to 12)."""
     threshold: float | None = None
     """Stop an episode once its top belief reaches this; None keeps all methods at T moves."""
-    boundary: str = "clip"
-    """Targets beyond a track take the nearest available pose (E-TRPO IV-D)."""
+    boundary: Literal["clip", "wrap"] = "clip"
+    """Targets beyond a track take the nearest available pose (E-TRPO IV-D), or wrap around the
+    track's range as in the original code."""
     max_starts: int | None = None
     """Evaluate from a seeded subsample of this many starting frames; None: every frame."""
     seed: int = 0
@@ -43,6 +45,8 @@ class EvalConfig:
             raise ValueError(f"max_starts must be >= 1, got {self.max_starts}")
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+        if self.boundary not in ("clip", "wrap"):
+            raise ValueError(f"boundary must be 'clip' or 'wrap', got {self.boundary!r}")
 
 
 @dataclass(frozen=True)

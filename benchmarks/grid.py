@@ -15,6 +15,7 @@ from typing import Any
 
 from aorbench.config import config_to_dict, replace_checked
 from aorbench.errors import ConfigError
+from aorbench.evaluate import EvalConfig
 from benchmarks import catalog
 from benchmarks.profiles import ARMS, Profile
 from benchmarks.results import RunKey
@@ -22,6 +23,9 @@ from benchmarks.studies import ResolvedEntry, Study, StudyUnavailable, resolve
 
 DATA_PREFIX = "data"
 """``--set data.FIELD=VALUE`` overrides a field of the data set's build config."""
+EVAL_PREFIX = "eval"
+"""``--set eval.FIELD=VALUE`` overrides a field of the evaluation protocol (:class:`EvalConfig`)
+for every run, e.g. ``eval.boundary="wrap"``; its seed is always the run's."""
 
 _BUDGET_FIELD = re.compile(r"steps|iterations|episodes|epochs|updates|passes|samples|sequences")
 
@@ -84,25 +88,34 @@ SEMANTIC_SECTIONS = ("method_config", "training_env", "eval_config")
 """Sections of config.json that must agree between a stored run and the grid that reuses it."""
 
 
-def split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
-    """Split ``--set`` items into per-method overrides and data set overrides.
+def split_overrides(
+    overrides: dict[str, Any],
+) -> tuple[dict[str, dict[str, Any]], dict[str, Any], dict[str, Any]]:
+    """Split ``--set`` items into per-method, data set and evaluation-protocol overrides.
 
-    Every method name must be known and every field must exist with the right type and range
-    (checked against the method's default config now, before anything runs).
+    Every method name must be known and every method and evaluation field must exist with the
+    right type and range (checked against the default config now, before anything runs).
     """
     per_method: dict[str, dict[str, Any]] = {}
     data: dict[str, Any] = {}
+    evaluation: dict[str, Any] = {}
     for dotted, value in overrides.items():
         scope, sep, name = dotted.partition(".")
         if not sep or not name:
-            raise ConfigError(f"override {dotted!r} must be METHOD.FIELD=VALUE or data.FIELD=VALUE")
+            raise ConfigError(f"override {dotted!r} must be METHOD.FIELD=VALUE, data.FIELD=VALUE or eval.FIELD=VALUE")
         if scope == DATA_PREFIX:
             data[name] = value
+            continue
+        if scope == EVAL_PREFIX:
+            if name == "seed":
+                raise ConfigError("eval.seed cannot be set: every run is evaluated with its own seed")
+            evaluation[name] = value
+            replace_checked(EvalConfig(), evaluation)
             continue
         entry = catalog.get_entry(scope)
         per_method.setdefault(scope, {})[name] = value
         replace_checked(entry.config_cls(), per_method[scope])
-    return per_method, data
+    return per_method, data, evaluation
 
 
 def budget_fields(entry: catalog.MethodEntry) -> list[str]:
@@ -141,8 +154,9 @@ def resolve_run(
     seed: int,
     dataset: DatasetRef,
     user_overrides: dict[str, Any],
+    eval_overrides: dict[str, Any] | None = None,
 ) -> RunSpec:
-    """The fully checked spec of one run."""
+    """The fully checked spec of one run (``eval_overrides``: ``--set eval.*`` on the protocol)."""
     entry.check_variant(variant)
     variant_overrides = dict(entry.variants[variant])
     budgets = profile.budgets(entry)
@@ -158,7 +172,7 @@ def resolve_run(
         module=entry.module,
         method_config=config_to_dict(config),
         training_env=training_env,
-        eval_config=config_to_dict(profile.eval_config(seed)),
+        eval_config=config_to_dict(replace_checked(profile.eval_config(seed), eval_overrides or {})),
         variant_overrides=variant_overrides,
         budgets=budgets,
         user_overrides=dict(user_overrides),
@@ -199,6 +213,7 @@ def build_grid(
     overrides: dict[str, dict[str, Any]] | None = None,
     extra_runs: Iterable[tuple[str, str | None]] = (),
     strict: bool = False,
+    eval_overrides: dict[str, Any] | None = None,
 ) -> Grid:
     """Resolve ``studies`` (plus ``extra_runs``: (method, variant or None)) into a grid.
 
@@ -231,7 +246,9 @@ def build_grid(
         entry = catalog.get_entry(method)
         for arm in arms:
             for seed in range(n_seeds):
-                spec = resolve_run(entry, variant, profile, arm, seed, dataset, overrides.get(method, {}))
+                spec = resolve_run(
+                    entry, variant, profile, arm, seed, dataset, overrides.get(method, {}), eval_overrides
+                )
                 clash = folders.setdefault(spec.key.folder_name, spec.key)
                 if clash != spec.key:
                     raise ConfigError(f"runs {clash} and {spec.key} would share the folder {spec.key.folder_name}")

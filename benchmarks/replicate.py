@@ -14,9 +14,11 @@ is reported and redone. Runs go longest first, on a local process pool (one torc
 worker) or on Ray. Afterwards RESULTS/all_runs.{parquet,csv} and RESULTS/all_curves.{parquet,csv}
 hold every run as tidy tables, and the report is built into --report-dir.
 
---set METHOD.FIELD=VALUE changes a method's config field (values are JSON literals) and
---set data.FIELD=VALUE a field of the data set's build config; a results folder whose stored
-runs were made with other values is refused (use another --results folder).
+--set METHOD.FIELD=VALUE changes a method's config field (values are JSON literals),
+--set data.FIELD=VALUE a field of the data set's build config and --set eval.FIELD=VALUE a field
+of the evaluation protocol for every run (e.g. eval.boundary='"wrap"', the original code's rule,
+together with td3_vtm.boundary='"wrap"' and the like for training); a results folder whose
+stored runs were made with other values is refused (use another --results folder).
 """
 
 from __future__ import annotations
@@ -106,7 +108,8 @@ def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
         default=[],
         metavar="METHOD.FIELD=VALUE",
         dest="overrides",
-        help="override a config field of a method (or data.FIELD of the data set); repeatable",
+        help="override a config field of a method (data.FIELD: of the data set; eval.FIELD: of the "
+        "evaluation protocol); repeatable",
     )
     parser.add_argument("--executor", default="local", help="local (process pool, default) or ray")
     parser.add_argument(
@@ -232,7 +235,7 @@ def plan(args: argparse.Namespace, studies: Sequence[Study], strict: bool) -> tu
     """Validate every input and resolve the grid; raises AorError before anything is written."""
     profile = get_profile(args.profile)
     arms = parse_arms(args.arms, profile)
-    per_method, data_options = split_overrides(parse_overrides(args.overrides))
+    per_method, data_options, eval_overrides = split_overrides(parse_overrides(args.overrides))
     extra_runs = parse_method_options(args.method)
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
@@ -240,7 +243,15 @@ def plan(args: argparse.Namespace, studies: Sequence[Study], strict: bool) -> tu
         raise ConfigError(f"unknown executor {args.executor!r} (choose from local, ray)")
     dataset, ref = load_grid_dataset(args, data_options)
     grid = build_grid(
-        studies, profile, ref, seeds=args.seeds, arms=arms, overrides=per_method, extra_runs=extra_runs, strict=strict
+        studies,
+        profile,
+        ref,
+        seeds=args.seeds,
+        arms=arms,
+        overrides=per_method,
+        extra_runs=extra_runs,
+        strict=strict,
+        eval_overrides=eval_overrides,
     )
     for arm in arms:
         dataset.rows(arm, "train")

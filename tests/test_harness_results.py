@@ -200,14 +200,24 @@ def test_a_profile_scales_budgets_only(example_registered):
 
 
 def test_overrides_are_checked(example_registered):
-    per_method, data = split_overrides({"cem_linear.iterations": 5, "data.n_objects": 24})
+    per_method, data, evaluation = split_overrides(
+        {"cem_linear.iterations": 5, "data.n_objects": 24, "eval.boundary": "wrap"}
+    )
     assert per_method == {"cem_linear": {"iterations": 5}} and data == {"n_objects": 24}
+    assert evaluation == {"boundary": "wrap"}
+    spec = build_grid(
+        [], get_profile("smoke"), DATA, extra_runs=[("random", None)], seeds=2, eval_overrides=evaluation
+    ).runs[1]
+    assert spec.eval_config["boundary"] == "wrap" and spec.eval_config["seed"] == 1
     for bad, message in [
         ({"cem_linear.iterations": "many"}, "expected an integer"),
         ({"cem_linear.iterations": 0}, "iterations must be >= 1"),
         ({"cem_linear.nope": 1}, "has no field"),
         ({"nope.iterations": 1}, "unknown method"),
         ({"iterations": 1}, "METHOD.FIELD"),
+        ({"eval.boundary": "bounce"}, "boundary"),
+        ({"eval.horizon": 0}, "horizon"),
+        ({"eval.seed": 3}, "its own seed"),
     ]:
         with pytest.raises(ConfigError, match=message):
             split_overrides(bad)
