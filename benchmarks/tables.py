@@ -653,8 +653,27 @@ def sessions_table(frame: pd.DataFrame) -> Table | None:
     )
 
 
+def _extra_text(extra: dict[str, Any]) -> str:
+    """A benchmark's own figures (ratios, rates) from its extra_info, compactly."""
+    parts = []
+    for name, value in sorted(extra.items()):
+        if name == "role":
+            continue
+        if isinstance(value, float):
+            parts.append(f"{name} {value:.3g}")
+        elif isinstance(value, (int, bool, str)):
+            parts.append(f"{name} {value}")
+    return "; ".join(parts) or MISSING
+
+
 def performance_table(bench_files: Sequence[Path]) -> Table | None:
-    """The pytest-benchmark JSON files under ``results/bench/``; None if there are none."""
+    """The pytest-benchmark JSON files under ``results/bench/``; None if there are none.
+
+    Each benchmark's mean is also given as a multiple of its group's reference (the benchmark of
+    the group whose extra_info has ``role = "reference"``: a plain-torch PPO iteration, a plain TD3
+    step, the bare environment under the evaluator) and of the machine unit (``role =
+    "machine_unit"``), both from the same file, so that runs on drifting machines compare by ratio.
+    """
     rows = []
     for path in bench_files:
         try:
@@ -664,21 +683,41 @@ def performance_table(bench_files: Sequence[Path]) -> Table | None:
             raise AorError(f"benchmark file {path} is not pytest-benchmark JSON ({error})") from None
         machine = report.get("machine_info", {})
         commit = report.get("commit_info", {})
+        references: dict[str | None, float] = {}
+        unit = math.nan
+        for bench in benchmarks:
+            role = bench.get("extra_info", {}).get("role")
+            mean = bench.get("stats", {}).get("mean", math.nan)
+            if role == "reference":
+                references[bench.get("group")] = mean
+            elif role == "machine_unit":
+                unit = mean
         for bench in benchmarks:
             numbers = bench.get("stats", {})
+            extra = bench.get("extra_info", {})
+            mean = numbers.get("mean", math.nan)
+            reference = references.get(bench.get("group"), math.nan)
             rows.append(
                 {
                     "file": path.name,
-                    "benchmark": bench.get("fullname", bench.get("name", MISSING)),
-                    "mean ms": number(1e3 * numbers.get("mean", math.nan), 3),
+                    "group": str(bench.get("group") or MISSING),
+                    "benchmark": bench.get("name", bench.get("fullname", MISSING)),
+                    "mean ms": number(1e3 * mean, 3),
                     "std ms": number(1e3 * numbers.get("stddev", math.nan), 3),
-                    "min ms": number(1e3 * numbers.get("min", math.nan), 3),
                     "rounds": str(numbers.get("rounds", MISSING)),
+                    "x reference": "reference" if extra.get("role") == "reference" else number(mean / reference, 2),
+                    "x machine unit": number(mean / unit, 1),
+                    "its own figures": _extra_text(extra),
                     "machine": f"{machine.get('node', MISSING)} ({machine.get('cpu', {}).get('brand_raw', MISSING)})",
                     "commit": str(commit.get("id", MISSING))[:12] + (" (dirty)" if commit.get("dirty") else ""),
                 }
             )
     if not rows:
         return None
-    columns = ["file", "benchmark", "mean ms", "std ms", "min ms", "rounds", "machine", "commit"]
-    return Table("performance", "Performance suite (pytest-benchmark, results/bench/*.json)", _frame(rows, columns))
+    columns = list(rows[0])
+    return Table(
+        "performance",
+        "Performance suite (pytest-benchmark, results/bench/*.json): means, and ratios to each group's reference "
+        "and to the machine unit (one Adam update of a 136-1024-1 network) measured in the same run",
+        _frame(rows, columns),
+    )

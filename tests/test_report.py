@@ -276,3 +276,27 @@ def test_corrupt_run_folder_and_unknown_profile_are_refused(tmp_path, capsys):
     status, err = run_cli(["--results", str(tmp_path / "res"), "--out", str(tmp_path / "out")], capsys)
     assert status == 2 and err.count("\n") == 1 and folder.name in err and "checksum" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_performance_table_gives_ratios_to_the_group_reference_and_the_machine_unit(tmp_path):
+    from benchmarks import tables
+
+    def bench(name, group, mean, role=None, **extra):
+        info = {**extra, **({"role": role} if role else {})}
+        return {"name": name, "group": group, "stats": {"mean": mean, "stddev": 0.0, "rounds": 5}, "extra_info": info}
+
+    report = {
+        "machine_info": {"node": "box", "cpu": {"brand_raw": "cpu"}},
+        "commit_info": {"id": "abc", "dirty": False},
+        "benchmarks": [
+            bench("unit", "machine-unit", 0.002, "machine_unit"),
+            bench("plain", "td3-step", 0.010, "reference"),
+            bench("vtm", "td3-step", 0.012, ratio=1.2),
+            bench("tree", "sum-tree", 0.001),
+        ],
+    }
+    (tmp_path / "bench.json").write_text(json.dumps(report))
+    table = tables.performance_table([tmp_path / "bench.json"]).display.set_index("benchmark")
+    assert table.loc["vtm", "x reference"] == "1.20" and table.loc["plain", "x reference"] == "reference"
+    assert table.loc["vtm", "x machine unit"] == "6.0" and table.loc["tree", "x machine unit"] == "0.5"
+    assert table.loc["tree", "x reference"] == tables.MISSING and "ratio 1.2" in table.loc["vtm", "its own figures"]

@@ -134,6 +134,7 @@ class ReferenceIteration:
 def test_reference_iteration(benchmark, tracks):
     iteration = ReferenceIteration(make_env(tracks, ppo_de.Config()))
     iteration()  # warm up (first-call allocations)
+    benchmark.extra_info["role"] = "reference"
     benchmark.pedantic(iteration, rounds=15, warmup_rounds=1)
 
 

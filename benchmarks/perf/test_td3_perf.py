@@ -85,6 +85,8 @@ def filled_run(tracks: TrackSet, variant: str) -> td3_vtm.TD3VTM:
 @pytest.mark.parametrize("variant", ["uniform", "ours"], ids=["plain-TD3-uniform", "TD3-VTM"])
 def test_one_training_step(benchmark, synth_train, variant):
     """One move of one episode, its storage, one minibatch sample and one update (Algorithm 1)."""
+    if variant == "uniform":
+        benchmark.extra_info["role"] = "reference"
     benchmark.pedantic(filled_run(synth_train, variant).iteration, rounds=150, warmup_rounds=10)
 
 
