@@ -35,13 +35,14 @@ INSIDE_BOUNDS_FRACTION = 0.8
 
 
 def resolve_variant(method: str, variant: str | None) -> str:
-    """``variant``, or for None the method's default variant (the paper's own configuration);
-    a method that is not registered gets the baselines' ``default``."""
-    if variant is not None:
-        return variant
-    if catalog.is_available(method):
-        return catalog.get_entry(method).default_variant
-    return catalog.BASELINE_VARIANT
+    """The stored variant a claim's ``variant`` reads: for None the method's default (the paper's
+    own configuration), and an alias as its canonical variant, under which its runs are trained
+    (PPO-DE's ``c=0`` is ``BL+SSDN``); a method that is not registered keeps ``variant``, or gets
+    the baselines' ``default``."""
+    if not catalog.is_available(method):
+        return catalog.BASELINE_VARIANT if variant is None else variant
+    entry = catalog.get_entry(method)
+    return entry.canonical_variant(entry.default_variant if variant is None else variant)
 
 
 @dataclass(frozen=True)

@@ -128,14 +128,22 @@ def test_gap_growing_with_capacity():
             ("td3_vtm", "woBC-K1e4"): [0.70, 0.69, 0.70],
             ("td3_vtm", "ours-K1e5"): [0.76, 0.75, 0.76],
             ("td3_vtm", "woBC-K1e5"): [0.70, 0.71, 0.70],
-            ("td3_vtm", "ours-K1e6"): [0.84, 0.85, 0.84],
-            ("td3_vtm", "woBC-K1e6"): [0.70, 0.70, 0.71],
+            ("td3_vtm", "ours"): [0.84, 0.85, 0.84],  # K1e6 is the paper's K: stored as ours, woBC
+            ("td3_vtm", "woBC"): [0.70, 0.70, 0.71],
         }
     )
     result = evaluate("td3-fig8-gap", runs)
     assert result.verdict is Verdict.HOLDS
     first = next(r for r in result.comparisons if r.primary)
     assert first.estimate.value == pytest.approx((0.7567 - 0.7033) - (0.7033 - 0.6967), abs=1e-3)
+
+
+def test_a_claim_on_an_alias_reads_the_runs_of_its_canonical_variant():
+    shrinking = [[0.7, 0.5, 0.3, 0.2, 0.2, 0.1]] * 3
+    runs = runs_table({("ppo_de", "BL+SSDN"): [0.7, 0.7, 0.7]})  # c = 0 is BL+SSDN; trained once under it
+    result = evaluate("ppo-fig3-shrink", runs, curves_table("ppo_de", "BL+SSDN", {"sigma_bar": shrinking}))
+    assert result.verdict is Verdict.HOLDS
+    assert result.missing == ()
 
 
 def test_accuracy_at_the_last_k_is_shown_beside_the_primary_statistic():
