@@ -53,14 +53,37 @@ def set_threads(n: int = 1) -> None:
     torch.set_num_threads(n)
 
 
+PRECISIONS = ("fp32", "bf16")
+"""Precisions of a network method's training arithmetic (the ``precision`` config field)."""
+
+
 def autocast(precision: str):
     """Network arithmetic in ``precision``: "fp32" (default) or "bf16" autocast on the CPU.
 
     The weights, the optimiser state and every loss stay fp32 (autocast's master-weight scheme).
-    It pays only on CPUs with bf16 matrix units (AMX, AVX512-BF16): on the AMD EPYC development
-    machines, which have neither, a 136-512-512-1 forward and backward at batch 128 measured
-    ~10x slower in bf16 than in fp32 (benchmarks/perf/test_precision_perf.py).
+    It pays only on CPUs with bf16 matrix units (AMX, AVX512-BF16): on AMD EPYC machines, which
+    have neither, a 136-512-512-1 forward and backward at batch 128 measured ~10x slower in bf16
+    than in fp32 (benchmarks/perf/test_precision_perf.py records which units a CPU has).
     """
-    if precision not in ("fp32", "bf16"):
+    if precision not in PRECISIONS:
         raise ValueError(f"precision must be 'fp32' or 'bf16', got {precision!r}")
     return torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16")
+
+
+def mixed_forward(network: nn.Sequential, x: torch.Tensor, precision: str) -> torch.Tensor:
+    """``network(x)`` with the hidden layers in ``precision`` and the output layer in fp32.
+
+    The output layer is a 1-wide product, nothing to gain, and in bf16 (8 significant bits) a
+    tanh x 512 mean would be rounded to ~2 joint units: a Gaussian log-probability with sigma = 0.1
+    (PPO-DE's BL) or a TD target would be noise. The result is always fp32.
+    """
+    if precision == "fp32":
+        return network(x)
+    last = max(index for index, layer in enumerate(network) if isinstance(layer, nn.Linear))
+    with autocast(precision):
+        for layer in network[:last]:
+            x = layer(x)
+    x = x.float()
+    for layer in network[last:]:
+        x = layer(x)
+    return x

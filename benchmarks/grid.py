@@ -8,6 +8,7 @@ and the evaluation protocol. Each run appears once even if several studies use i
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -16,6 +17,7 @@ from typing import Any
 from aorbench.config import config_to_dict, replace_checked
 from aorbench.errors import ConfigError
 from aorbench.evaluate import EvalConfig
+from aorbench.nn import PRECISIONS
 from benchmarks import catalog
 from benchmarks.profiles import ARMS, Profile
 from benchmarks.results import RunKey
@@ -116,6 +118,27 @@ def split_overrides(
         per_method.setdefault(scope, {})[name] = value
         replace_checked(entry.config_cls(), per_method[scope])
     return per_method, data, evaluation
+
+
+PRECISION_FIELD = "precision"
+"""The config field ``--precision`` sets in every method that has it (TD3-VTM, PPO-DE)."""
+
+
+def with_precision(per_method: dict[str, dict[str, Any]], precision: str | None) -> dict[str, dict[str, Any]]:
+    """``--precision`` as a ``METHOD.precision`` override of every method with that field.
+
+    An explicit ``--set METHOD.precision=...`` wins for its method; None leaves everything as it is.
+    """
+    if precision is None:
+        return per_method
+    if precision not in PRECISIONS:
+        raise ConfigError(f"unknown precision {precision!r} (choose from {', '.join(PRECISIONS)})")
+    merged = {name: dict(fields) for name, fields in per_method.items()}
+    for name in catalog.method_names():
+        entry = catalog.get_entry(name)
+        if PRECISION_FIELD in {field.name for field in dataclasses.fields(entry.config_cls)}:
+            merged.setdefault(name, {}).setdefault(PRECISION_FIELD, precision)
+    return merged
 
 
 def budget_fields(entry: catalog.MethodEntry) -> list[str]:

@@ -57,6 +57,7 @@ from benchmarks.grid import (
     parse_arms,
     resolve_run,
     split_overrides,
+    with_precision,
 )
 from benchmarks.profiles import PROFILES, Profile, get_profile
 from benchmarks.results import (
@@ -110,6 +111,12 @@ def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
         dest="overrides",
         help="override a config field of a method (data.FIELD: of the data set; eval.FIELD: of the "
         "evaluation protocol); repeatable",
+    )
+    parser.add_argument(
+        "--precision",
+        help="fp32 or bf16: the training arithmetic of every method with a precision field (TD3-VTM, "
+        "PPO-DE; default: fp32, their config's). bf16 pays only on CPUs with AMX; runs of another precision "
+        "need their own --results folder",
     )
     parser.add_argument("--executor", default="local", help="local (process pool, default) or ray")
     parser.add_argument(
@@ -236,6 +243,7 @@ def plan(args: argparse.Namespace, studies: Sequence[Study], strict: bool) -> tu
     profile = get_profile(args.profile)
     arms = parse_arms(args.arms, profile)
     per_method, data_options, eval_overrides = split_overrides(parse_overrides(args.overrides))
+    per_method = with_precision(per_method, args.precision)
     extra_runs = parse_method_options(args.method)
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
@@ -388,7 +396,8 @@ class Calibration:
 
 
 def calibrate(plan: Plan, dataset: BeliefDataset) -> dict[str, Calibration]:
-    """Time each method of the runs to do here, on the smoke profile, in its default variant.
+    """Time each method of the runs to do here, on the smoke profile, in its default variant
+    with the user's overrides of fields other than budgets (e.g. ``--precision``).
 
     After one untimed warm-up run, a smoke run gives the base time; then each budget field is
     doubled in turn (only the first one whose doubling adds work, for a method with its own
@@ -409,12 +418,15 @@ def calibrate(plan: Plan, dataset: BeliefDataset) -> dict[str, Calibration]:
 
     for method in tqdm(methods, desc="calibrating", unit="method", file=sys.stderr, leave=False):
         entry = catalog.get_entry(method)
-        timed(entry, {})  # warm-up: first calls pay one-time costs (allocations, kernel choice)
-        base, train_s, eval_s, starts = timed(entry, {})
+        # The user's overrides that change what a step costs (e.g. precision), not how many there are.
+        user = next(spec.user_overrides for spec in plan.to_do if spec.key.method == method)
+        semantic = {name: value for name, value in user.items() if name not in budget_fields(entry)}
+        timed(entry, semantic)  # warm-up: first calls pay one-time costs (allocations, kernel choice)
+        base, train_s, eval_s, starts = timed(entry, semantic)
         own_budget = entry.training_budget is not None
         slopes, relevant = [], []
         for name in [] if entry.baseline else budget_fields(entry):
-            doubled = {name: 2 * entry.profile_budgets["smoke"][name]}
+            doubled = {**semantic, name: 2 * entry.profile_budgets["smoke"][name]}
             if own_budget:
                 larger = resolve_run(entry, entry.default_variant, smoke, arm, 0, plan.dataset, doubled)
                 if larger.work > base.work:

@@ -38,7 +38,7 @@ import torch
 from torch import nn
 
 from aorbench.env import EnvConfig
-from aorbench.nn import Scale, adam, mlp
+from aorbench.nn import Scale, adam, mixed_forward, mlp
 from aorbench.policy import Policy, register_policy
 from aorbench.record import TrainingRecord
 from aorbench.rollout import Rollout, discounted_returns, gae, minibatches
@@ -124,6 +124,12 @@ class Config:
     bootstrap_at_horizon: bool = True
     """The T-th move bootstraps from V(s_T): the value target of the text after Algorithm 1 ends in
     gamma^{T-t} V(s_T; omega), and eq. 11's last delta does too. False ends the return at T."""
+
+    precision: Literal["fp32", "bf16"] = "fp32"
+    """Not the paper's (which states none; fp32 is PyTorch's default): "bf16" runs the hidden
+    layers of the rollout and the updates in bf16 autocast, with fp32 weights, optimiser state,
+    output layers (mu, sigma, V), log-probabilities and losses (:func:`aorbench.nn.mixed_forward`).
+    Pays only on CPUs with AMX. Evaluation is fp32."""
 
     # Evaluation (end of sec. 4.4) ------------------------------------------------------------------
     eval_action: Literal["sample", "mean"] = "sample"
@@ -251,6 +257,12 @@ INTERPRETATIONS: dict[str, str] = {
         "run's number of iterations so that a shortened run also ends at sigma_L; sigma(t) is held at "
         "sigma_L past T_L. ILDDE's evaluation uses sigma_L."
     ),
+    "precision": (
+        "Unstated, so fp32 (PyTorch's default) by default. 'bf16' (--precision bf16) runs the hidden "
+        "layers of the training arithmetic in bf16 autocast and keeps the weights, the optimiser, the "
+        "1-wide output layers and every loss in fp32; it pays only on CPUs with AMX. The evaluation is "
+        "fp32 either way."
+    ),
     "eval_action": (
         "The paper samples a ~ N(mu, Sigma) at test time (end of sec. 4.4): the default; 'mean' "
         "plays mu."
@@ -360,9 +372,10 @@ class PPODE:
 
     def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(mu(s), sigma(s)) of eq. 5, each (B,): the sigma network, BL's constant or eq. 13."""
-        mean = self.mean_net(obs).squeeze(-1)
+        precision = self.config.precision
+        mean = mixed_forward(self.mean_net, obs, precision).squeeze(-1)
         if self.std_net is not None:
-            return mean, self.std_net(obs).squeeze(-1)
+            return mean, mixed_forward(self.std_net, obs, precision).squeeze(-1)
         if self.config.std == "fixed":
             return mean, torch.full_like(mean, self.config.fixed_std)
         return mean, torch.full_like(mean, linear_decay_std(self.iterations, self.config))
@@ -388,7 +401,7 @@ class PPODE:
         # Line 6: advantages by GAE (eq. 11) and value targets (text after Algorithm 1), both with
         # V_omega before this iteration's value updates.
         with torch.no_grad():
-            values = self.value_net(rollout.obs).squeeze(-1)  # (T + 1, N): V(s_0) .. V(s_T)
+            values = mixed_forward(self.value_net, rollout.obs, config.precision).squeeze(-1)  # (T + 1, N)
         terminal, ended = rollout.ends(bootstrap_truncated=config.bootstrap_at_horizon)
         advantages = gae(rollout.rewards, values, terminal, ended, config.gamma, config.gae_lambda)
         targets = discounted_returns(rollout.rewards, values, terminal, ended, config.gamma)
@@ -456,7 +469,7 @@ class PPODE:
         losses = []
         for _ in range(config.value_epochs):
             for index in minibatches(batch["obs"].shape[0], config.minibatch_size, self.generator):
-                values = self.value_net(batch["obs"][index]).squeeze(-1)
+                values = mixed_forward(self.value_net, batch["obs"][index], config.precision).squeeze(-1)
                 loss = (batch["targets"][index] - values).pow(2).mean()
                 self.value_optimizer.zero_grad(set_to_none=True)
                 loss.backward()

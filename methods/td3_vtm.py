@@ -35,7 +35,7 @@ import torch
 from torch import nn
 
 from aorbench.env import EnvConfig
-from aorbench.nn import adam, mlp, soft_update
+from aorbench.nn import adam, mixed_forward, mlp, soft_update
 from aorbench.policy import Policy, register_policy
 from aorbench.record import TrainingRecord
 from aorbench.replay import PrioritizedReplay, ReplaySample, SingleUseReplay, UniformReplay
@@ -118,6 +118,10 @@ class Config:
     the first transition on; a short warm-up avoids fitting the first few episodes over and over)."""
     num_envs: int = 1
     """Episodes advanced together; Algorithm 1 runs one (one update per transition either way)."""
+    precision: Literal["fp32", "bf16"] = "fp32"
+    """Not the paper's (which states none; fp32 is PyTorch's default): "bf16" runs the updates'
+    hidden layers in bf16 autocast, with fp32 weights, optimiser state, output layers, losses, TD
+    errors and priorities (:func:`aorbench.nn.mixed_forward`). Pays only on CPUs with AMX."""
     log_every: int = 1_000
     """Transitions between rows of the training record."""
 
@@ -224,6 +228,12 @@ INTERPRETATIONS: dict[str, str] = {
         "(Schaul et al. 2016, Algorithm 1 line 6), p = 1 before any TD error; the exponent lambda is "
         "applied once."
     ),
+    "precision": (
+        "Unstated, so fp32 (PyTorch's default) by default. 'bf16' (--precision bf16) runs the hidden "
+        "layers of the training arithmetic in bf16 autocast and keeps the weights, the optimiser, the "
+        "1-wide output layers and every loss in fp32; it pays only on CPUs with AMX. The evaluation is "
+        "fp32 either way."
+    ),
     "num_envs": (
         "Algorithm 1 runs one episode at a time; num_envs episodes may advance together, with one "
         "update per stored transition still (default 1, as in the paper)."
@@ -276,14 +286,18 @@ def td_error(target: torch.Tensor, qs: torch.Tensor) -> torch.Tensor:
 class Critic(nn.Module):
     """Q(s, a; omega): 137-512-512-1 with ReLU (sec. 4.2.1)."""
 
-    def __init__(self, obs_dim: int, hidden_sizes: tuple[int, ...], action_input_scale: float) -> None:
+    def __init__(
+        self, obs_dim: int, hidden_sizes: tuple[int, ...], action_input_scale: float, precision: str = "fp32"
+    ) -> None:
         super().__init__()
         self.net = mlp([obs_dim + 1, *hidden_sizes, 1])
         self.action_input_scale = action_input_scale
+        self.precision = precision
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Q values (N,) of normalised actions (N, 1) in [-1, 1]."""
-        return self.net(torch.cat([obs, action * self.action_input_scale], dim=-1)).squeeze(-1)
+        """Q values (N,) of normalised actions (N, 1) in [-1, 1], fp32 whatever the precision."""
+        state_action = torch.cat([obs, action * self.action_input_scale], dim=-1)
+        return mixed_forward(self.net, state_action, self.precision).squeeze(-1)
 
 
 def make_actor(obs_dim: int, hidden_sizes: tuple[int, ...]) -> nn.Sequential:
@@ -313,7 +327,8 @@ class TD3VTM:
             torch.manual_seed(seed)
             self.actor = make_actor(obs_dim, config.hidden_sizes)
             self.critics = nn.ModuleList(
-                Critic(obs_dim, config.hidden_sizes, action_input_scale) for _ in range(config.n_critics)
+                Critic(obs_dim, config.hidden_sizes, action_input_scale, config.precision)
+                for _ in range(config.n_critics)
             )
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_targets = copy.deepcopy(self.critics).requires_grad_(False)
@@ -398,7 +413,7 @@ class TD3VTM:
         config = self.config
         with torch.no_grad():
             # Line 11: target action with smoothing, u(s'; theta^-) + clip(N(0, sigma_2), -c, c).
-            next_action = self.actor_target(batch["next_obs"])
+            next_action = mixed_forward(self.actor_target, batch["next_obs"], config.precision)
             if config.target_smoothing:
                 noise = torch.randn(next_action.shape, generator=self.generator) * config.policy_noise
                 noise = noise.clamp(-config.noise_clip, config.noise_clip) / self.action_scale
@@ -411,7 +426,7 @@ class TD3VTM:
 
     def actor_loss(self, obs: torch.Tensor, rho: torch.Tensor) -> torch.Tensor:
         """Minus the objective whose gradient is eq. 13: (1/N) sum_i rho_i Q(s_i, u(s_i; theta); omega_1)."""
-        return -(rho * self.critics[0](obs, self.actor(obs))).mean()
+        return -(rho * self.critics[0](obs, mixed_forward(self.actor, obs, self.config.precision))).mean()
 
     def update(self, sample: ReplaySample) -> torch.Tensor:
         """Lines 9-19 on one minibatch; returns delta^corr for the priorities (eq. 12)."""

@@ -8,7 +8,7 @@ import torch
 
 import methods
 from benchmarks import ablation, replicate, results, sessions, tables
-from benchmarks.grid import DatasetRef, build_grid
+from benchmarks.grid import DatasetRef, build_grid, with_precision
 from benchmarks.profiles import get_profile
 from benchmarks.studies import STUDIES
 from methods.examples import cem_linear
@@ -66,6 +66,8 @@ BAD_REPLICATE = [
     (["--arms", "up"], "unknown arm up"),
     (["--seeds", "0", "--method", "random"], "--seeds must be >= 1"),
     (["--executor", "slurm"], "unknown executor 'slurm'"),
+    (["--precision", "fp16"], "unknown precision 'fp16'"),
+    (["--set", "td3_vtm.precision=fp8"], "precision: 'fp8' is not one of"),
     (["--bogus"], "unrecognized arguments: --bogus"),
 ]
 
@@ -174,3 +176,11 @@ def test_help_explains_resumption(capsys):
     with pytest.raises(SystemExit):
         replicate.main(["--help"])
     assert "resumes" in capsys.readouterr().out
+
+
+def test_precision_sets_the_field_of_every_method_that_has_it():
+    per_method = with_precision({"ppo_de": {"precision": "fp32", "iterations": 3}}, "bf16")
+    assert per_method["td3_vtm"] == {"precision": "bf16"}
+    assert per_method["ppo_de"] == {"precision": "fp32", "iterations": 3}  # an explicit --set wins
+    assert "cem_linear" not in per_method and "random" not in per_method  # no precision field
+    assert with_precision({"dql": {"episodes": 2}}, None) == {"dql": {"episodes": 2}}

@@ -147,9 +147,10 @@ def test_ildde_run_uses_the_schedule_and_has_no_sigma_network(small_synth):
 
 
 # PPO mechanics ---------------------------------------------------------------------------------------
-def test_ratio_is_one_before_the_first_update(small_synth):
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_ratio_is_one_before_the_first_update(small_synth, precision):
     tracks = TrackSet.from_dataset(small_synth, "left", "train")
-    run = make_run(tracks)
+    run = make_run(tracks, precision=precision)
     rollout, _ = run.collect()
     batch = rollout.flat()
     with torch.no_grad():
@@ -158,11 +159,12 @@ def test_ratio_is_one_before_the_first_update(small_synth):
     assert torch.allclose(ratio, torch.ones_like(ratio), atol=1e-5)
 
 
-def test_two_runs_with_one_seed_are_identical(small_synth):
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_two_runs_with_one_seed_are_identical(small_synth, precision):
     tracks = TrackSet.from_dataset(small_synth, "left", "train")
 
     def run(seed: int):
-        config = Config(**TINY, iterations=2)
+        config = Config(**TINY, iterations=2, precision=precision)
         spec = ppo_de.training_env(config)
         record = TrainingRecord()
         env = ViewpointPlanningVecEnv(tracks, spec.env, spec.num_envs, seed=seed)

@@ -208,15 +208,35 @@ def short_train(tracks: TrackSet, seed: int, **overrides) -> tuple[Policy, Train
     return td3_vtm.train(env, config, seed, record), record
 
 
-def test_one_seed_gives_identical_runs(three_class_tracks):
-    first, first_record = short_train(three_class_tracks, seed=3, total_steps=150)
-    second, second_record = short_train(three_class_tracks, seed=3, total_steps=150)
-    other, _ = short_train(three_class_tracks, seed=4, total_steps=150)
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_one_seed_gives_identical_runs(three_class_tracks, precision):
+    first, first_record = short_train(three_class_tracks, seed=3, total_steps=150, precision=precision)
+    second, second_record = short_train(three_class_tracks, seed=3, total_steps=150, precision=precision)
+    other, _ = short_train(three_class_tracks, seed=4, total_steps=150, precision=precision)
     assert first_record.rows == second_record.rows
     assert {"episode_reward", "critic_loss", "td_error", "rho", "priority_max"} <= set(first_record.rows[-1])
     for name, tensor in first.tensors().items():
         assert torch.equal(tensor, second.tensors()[name])
     assert not all(torch.equal(t, other.tensors()[n]) for n, t in first.tensors().items())
+
+
+def test_bf16_updates_keep_fp32_weights_q_values_and_td_errors(three_class_tracks):
+    fp32 = filled(make_run(three_class_tracks, hidden_sizes=(64, 64)), 24)
+    bf16 = make_run(three_class_tracks, hidden_sizes=(64, 64), precision="bf16")
+    bf16.critics.load_state_dict(fp32.critics.state_dict())
+    bf16.critic_targets.load_state_dict(fp32.critic_targets.state_dict())
+    bf16.actor_target.load_state_dict(fp32.actor_target.state_dict())
+    batch = fp32.replay.sample(16, torch.Generator().manual_seed(0)).data
+    rho = torch.ones(16)
+    fp32.generator.manual_seed(5)
+    _, delta = fp32.critic_loss(batch, rho)
+    bf16.generator.manual_seed(5)
+    loss_bf16, delta_bf16 = bf16.critic_loss(batch, rho)
+    assert loss_bf16.dtype == delta_bf16.dtype == torch.float32
+    assert torch.allclose(delta_bf16, delta, rtol=0.05, atol=0.02)  # bf16 keeps ~3 significant digits
+    assert not torch.equal(delta_bf16, delta)  # the hidden layers did run in bf16
+    loss_bf16.backward()
+    assert all(param.grad.dtype == torch.float32 for param in bf16.critics.parameters())
 
 
 def test_policy_round_trips_through_a_file(three_class_tracks, tmp_path):

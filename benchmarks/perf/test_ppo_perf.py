@@ -144,3 +144,15 @@ def test_ppo_de_iteration(benchmark, tracks):
     run = ppo_de.PPODE(make_env(tracks, config), config, seed=0)
     run.iteration()
     benchmark.pedantic(run.iteration, rounds=15, warmup_rounds=1)
+
+
+@pytest.mark.benchmark(group="ppo-de-iteration-precision")
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_ppo_de_iteration_by_precision(benchmark, tracks, precision):
+    """One PPO-DE iteration with the hidden layers in fp32 (the reference) or bf16 autocast."""
+    config = ppo_de.Config(precision=precision)
+    run = ppo_de.PPODE(make_env(tracks, config), config, seed=0)
+    run.iteration()
+    if precision == "fp32":
+        benchmark.extra_info["role"] = "reference"
+    benchmark.pedantic(run.iteration, rounds=15, warmup_rounds=1)

@@ -67,9 +67,10 @@ def synth_train() -> TrackSet:
     return TrackSet.from_dataset(load_dataset("synth"), "left", "train")
 
 
-def filled_run(tracks: TrackSet, variant: str) -> td3_vtm.TD3VTM:
+def filled_run(tracks: TrackSet, variant: str, precision: str = "fp32") -> td3_vtm.TD3VTM:
     """A run of ``variant`` (paper networks, N = 128) whose buffer holds STORED real transitions."""
-    config = replace_checked(td3_vtm.Config(), {**td3_vtm.VARIANTS[variant], "learning_starts": STORED})
+    overrides = {**td3_vtm.VARIANTS[variant], "learning_starts": STORED, "precision": precision}
+    config = replace_checked(td3_vtm.Config(), overrides)
     setup = td3_vtm.training_env(config)
     env = ViewpointPlanningVecEnv(tracks, setup.env, num_envs=setup.num_envs, seed=0)
     run = td3_vtm.TD3VTM(env, config, seed=0)
@@ -110,3 +111,12 @@ def test_td3_vtm_step_over_plain_td3_step(benchmark, synth_train):
     ratio = seconds["vtm"] / seconds["plain"]
     per_step = {f"{name}_ms": 1e3 * seconds[name] / seconds["steps"] for name in ("plain", "vtm")}
     benchmark.extra_info.update(ratio=ratio, **per_step)
+
+
+@pytest.mark.benchmark(group="td3-step-precision")
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_td3_vtm_step_by_precision(benchmark, synth_train, precision):
+    """One TD3-VTM step with the updates' hidden layers in fp32 (the reference) or bf16 autocast."""
+    if precision == "fp32":
+        benchmark.extra_info["role"] = "reference"
+    benchmark.pedantic(filled_run(synth_train, "ours", precision).iteration, rounds=150, warmup_rounds=10)
