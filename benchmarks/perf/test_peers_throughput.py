@@ -21,20 +21,27 @@ Absolute times on these shared machines drift by 30-50% from run to run, so the 
 interleaved: before each benchmarked round of ours, the benchmark's setup runs one round of each
 SB3 reference and times it. ``extra_info`` holds both rates (median over rounds) and their ratio.
 
-Measured here (two runs, 2 shared cores, one torch thread, load average 8-10 from other work, so
-absolute rates are several times below an idle machine's; the issue's idle figure for SB3's TD3 is
-48-97 env steps/s):
+Measured here on an idle 2-core Intel Xeon (AMX), one torch thread, fp32 (run of 2026-12-14):
 
-    td3   TD3-VTM  8.1-9.4 env steps/s   SB3 TD3  7.2-8.2          ratio 1.13-1.15  (target 1.5)
-    ppo   PPO-DE   751-864 env steps/s   SB3 PPO  556-679 (6 ep.)  ratio 1.27-1.35  (target 1.0)
-                                         SB3 PPO  349-410 (10 ep.) ratio 2.11-2.15
+    td3   TD3-VTM  53.3 env steps/s    SB3 TD3  42.7             ratio 1.25  (target 1.5)
+    ppo   PPO-DE   4352 env steps/s    SB3 PPO  3295 (6 epochs)  ratio 1.32  (target 1.0)
+                                       SB3 PPO  2105 (10 ep.)    ratio 2.07
 
-Where the TD3 time goes (cProfile, 64 steps each, same load): on both sides about three quarters
-is the same network arithmetic (21 linear layers and 1.5 backward passes per step: 5.7 s of 7.7 s
-for TD3-VTM, 6.6 s of 9.6 s for SB3). SB3's extra is its per-tensor Adam (1.2 s against 0.3 s for
-the fused one) and Python (module attribute sets, numpy replay buffer, logger); TD3-VTM's sum-tree
-sampling and priority updates take 0.25 s. With the arithmetic shared, the ratio can reach at
-most (SB3 time) / (arithmetic time), about 1.7 at this load.
+and earlier on a shared AMD EPYC at a load average of 8-10 (absolute rates several times lower):
+td3 ratio 1.13-1.15, ppo 1.27-1.35 (6 epochs), 2.11-2.15 (10 epochs).
+
+Where the TD3 time goes (torch.profiler, 50 TD3-VTM steps after 5,000 stored, idle Xeon; one
+update 12.4 ms timed alone, more inside this benchmark's interleaving with SB3): matrix products
+62% (21 addmm and 14 mm per update: the forward passes of the six networks and the backward
+passes of the critics and the actor; the actor's pass through the critic computes no critic
+weight gradients), fused Adam 10%, the soft target updates 2%, ReLU and its backward 4.5%, and
+the rest small elementwise ops and autograd bookkeeping; the sum-tree's sampling and priority
+updates under 3%. On the EPYC, cProfile put the shared network arithmetic at three quarters of
+both sides' time (5.7 s of 7.7 s for TD3-VTM, 6.6 s of 9.6 s for SB3), SB3's extra being its
+per-tensor Adam (1.2 s against 0.3 s fused) and Python (module attribute sets, numpy replay,
+logger). With the arithmetic shared, ours could reach at most SB3's time over that arithmetic even
+with no overhead of its own: 9.6 / 6.6 = 1.45 on the EPYC, under the 1.5x target. ``--precision bf16`` (1.2x faster TD3-VTM updates on AMX, see
+test_precision_perf.py) is not counted, since SB3 runs fp32.
 """
 
 from __future__ import annotations
