@@ -250,7 +250,12 @@ INTERPRETATIONS: dict[str, str] = {
     ),
     "hidden_size": (
         "Initialisation is not stated: PyTorch's default for every layer, so the softplus sigma "
-        "network starts near sigma = 0.7 joint units and the tanh x 512 mean near 0."
+        "network starts near sigma = 0.7 joint units and the tanh x 512 mean near 0. Figure 3's "
+        "c = 0 curve, which shrinks from a larger start, cannot appear from 0.7: in the entropy study "
+        "on synth (300 iterations, 3 seeds, schedule compressed) sigma-bar grew under every c, by "
+        "x1.4-1.5 for c = 0 and 0.03, x3-5 for c = 0.04-0.1 and x20-44 for c = 0.3-0.5 (the "
+        "'explosion'), and adaptive c raised it to ~7, inside the descending bounds from iteration "
+        "~210 on; the claims table gives these verdicts."
     ),
     "ildde_duration": (
         "Eq. 13's t is counted in iterations (T_L = 4200 = L, figure 8), and T_L defaults to the "
