@@ -90,7 +90,7 @@ RUNS = {
     ),
     ("single_view", "default"): (("left", "right"), 2, 0.40, 0.0, None),
     ("oracle", "default"): (("left",), 1, 0.90, 0.02, None),
-    ("ppo_de", "c=0"): (
+    ("ppo_de", "BL+SSDN"): (  # c = 0 of figure 3: runs of an alias are stored under its canonical variant
         ("left",),
         2,
         0.5,
@@ -195,10 +195,10 @@ def test_figures_are_drawn_captioned_and_missing_ones_listed_with_a_command(stor
     for name in ("td3-comparison", "td3-entropy", "td3-track", "sampling", "entropy"):
         assert (out / "figures" / f"{name}.png").read_bytes()[:4] == b"\x89PNG", name
         assert (out / "figures" / f"{name}.svg").read_text().lstrip().startswith("<?xml")
-    assert not (out / "figures" / "capacity.png").exists()
+    assert not (out / "figures" / "ildde.png").exists()  # neither ILDDE nor full was run
     report = (out / "report.md").read_text()
     assert "replicates TD3-VTM (Sun et al. 2023), Fig. 7" in report
-    assert "python -m benchmarks.replicate --only capacity --profile quick --dataset synth" in report
+    assert "python -m benchmarks.replicate --only ildde --profile quick --dataset synth" in report
     track = pd.read_csv(out / "figures" / "td3-track.csv")
     assert list(track["k"]) == list(range(HORIZON + 1))
     page = (out / "report.html").read_text()

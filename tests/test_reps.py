@@ -137,8 +137,14 @@ def test_variants_and_budgets_resolve_to_valid_configs():
 
 
 def test_short_training_on_synth_beats_the_random_baseline(small_synth):
-    """A real learning check at CI size (~20 s): the defaults, 2,000 sequences of T = 5 moves."""
-    config = replace_checked(reps.Config(), {"horizon": 5, "passes": 10, "sequences_per_pass": 200})
+    """A real learning check at CI size (~10 s): the defaults, 4,000 sequences of T = 5 moves.
+
+    Measured on an AMX Xeon (reduced synth, k = 5, random 0.627): seeds 0-2 reach 0.664 / 0.670 /
+    0.532 after 4,000 sequences and 0.642 / 0.658 / 0.532 after 2,000, the earlier budget, which
+    passed on the AMD EPYC machines (floating-point results differ between CPUs). Seed 2 settles on
+    a poor move: REPS is not reliable at this size; seed 0 is the check.
+    """
+    config = replace_checked(reps.Config(), {"horizon": 5, "passes": 20, "sequences_per_pass": 200})
     setup = reps.training_env(config)
     env = ViewpointPlanningVecEnv(TrackSet.from_dataset(small_synth, "left", "train"), setup.env, 1, seed=0)
     record = TrainingRecord()

@@ -40,8 +40,9 @@ updates under 3%. On the EPYC, cProfile put the shared network arithmetic at thr
 both sides' time (5.7 s of 7.7 s for TD3-VTM, 6.6 s of 9.6 s for SB3), SB3's extra being its
 per-tensor Adam (1.2 s against 0.3 s fused) and Python (module attribute sets, numpy replay,
 logger). With the arithmetic shared, ours could reach at most SB3's time over that arithmetic even
-with no overhead of its own: 9.6 / 6.6 = 1.45 on the EPYC, under the 1.5x target. ``--precision bf16`` (1.2x faster TD3-VTM updates on AMX, see
-test_precision_perf.py) is not counted, since SB3 runs fp32.
+with no overhead of its own: 9.6 / 6.6 = 1.45 on the EPYC, under the 1.5x target.
+``--precision bf16`` (1.2x faster TD3-VTM updates on AMX, see test_precision_perf.py) is not
+counted, since SB3 runs fp32.
 """
 
 from __future__ import annotations
