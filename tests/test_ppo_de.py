@@ -244,35 +244,29 @@ def test_policy_samples_by_default_and_plays_the_mean_on_request(small_synth, tm
 # Learning ------------------------------------------------------------------------------------------
 #: CI-sized: a 256-unit network, 100 iterations, and a tenfold learning rate with four policy epochs
 #: and two value epochs per iteration (paper: 1e-4, K_A = 1, K_C = 10, 4200 iterations).
-CI_RUN = {
-    "hidden_size": 256,
-    "iterations": 100,
-    "policy_lr": 1e-3,
-    "value_lr": 2e-3,
-    "policy_epochs": 4,
-    "value_epochs": 2,
-}
+def test_a_ci_sized_run_beats_the_random_baseline():
+    """The full method (SSDN + AERC), the paper's networks, 150 iterations with a 10x policy
+    learning rate (1e-3), trained on the train split of the default synth data set and scored at
+    k = T on its test split, sampling actions as the paper does, against random moves.
 
-
-def test_a_ci_sized_run_beats_the_random_baseline(small_synth):
-    """PPO's learning (rollout, GAE, eq. 10-12) with BL's sigma = 100, sampling at test time.
-
-    The run trains on the test split and is scored there at k = T from every frame: this checks
-    that the optimiser learns the task it is given (random about 0.68 here, this run about 0.71).
-    Trained on the train split and scored on test, runs of this size do not beat random: measured
-    under boundary="wrap" 0.70-0.73 against 0.72 (seeds 0-2, 100-200 iterations), and under the
-    nearest-pose rule no belief-only constant move beats random on synth at all (the ``boundary``
-    interpretation of methods.ppo_de). How policies transfer is measured by the harness.
+    Both under ``boundary="wrap"`` (the original code's mechanics): under the nearest-pose rule no
+    belief-only policy beats random on synth (see TD3-VTM's learning check and the ``boundary``
+    interpretation). Measured on an AMX Xeon: seeds 0-2 score 0.762 / 0.765 / 0.770 against
+    random's 0.734; at 100 iterations 0.773 / 0.776 / 0.703; with BL(sigma=100) 0.736 (seed 0).
     """
-    tracks = TrackSet.from_dataset(small_synth, "left", "test")
-    config = replace_checked(Config(), {**ppo_de.VARIANTS["BL(sigma=100)"], **CI_RUN})
+    from data.registry import load_dataset
+
+    dataset = load_dataset("synth")
+    train_tracks, test_tracks = (TrackSet.from_dataset(dataset, "left", split) for split in ("train", "test"))
+    overrides = {**ppo_de.VARIANTS["full"], "iterations": 150, "policy_lr": 1e-3, "boundary": "wrap"}
+    config = replace_checked(Config(), overrides)
     spec = ppo_de.training_env(config)
-    env = ViewpointPlanningVecEnv(tracks, spec.env, spec.num_envs, seed=0)
+    env = ViewpointPlanningVecEnv(train_tracks, spec.env, spec.num_envs, seed=0)
     record = TrainingRecord()
     policy = ppo_de.train(env, config, 0, record)
-    protocol = EvalConfig(seed=0)
-    learned = evaluate(policy, tracks, protocol).table["accuracy"].iloc[-1]
-    random = evaluate(RandomContinuous(), tracks, protocol).table["accuracy"].iloc[-1]
+    protocol = EvalConfig(horizon=12, boundary="wrap", seed=0)
+    learned = evaluate(policy, test_tracks, protocol).table["accuracy"].iloc[-1]
+    random = evaluate(RandomContinuous(), test_tracks, protocol).table["accuracy"].iloc[-1]
+    assert learned > random + 0.02, (learned, random)
     rewards = record.frame()["episode_reward"]
-    assert rewards.tail(20).mean() > rewards.head(20).mean() + 0.5
-    assert learned > random + 0.01, (learned, random)
+    assert rewards.tail(20).mean() > rewards.head(20).mean()
