@@ -20,10 +20,9 @@ from pathlib import Path
 import pandas as pd
 
 from aorbench.errors import AorError, cli_entry
-from benchmarks import tables
 from benchmarks.claims import evaluate_claims
-from benchmarks.report import StoredResults, leaderboard_tables, read_results
-from benchmarks.tables import Table, number
+from benchmarks.report import StoredResults, configuration_entries, read_results
+from benchmarks.tables import Table, interval, leaderboard, number
 
 MEAN_STATISTIC = "mean k=1..T"
 """The leaderboard statistic compared: accuracy averaged over k = 1..T, per seed, then over seeds."""
@@ -40,11 +39,8 @@ class Comparison:
 
 def _configuration_means(stored: StoredResults) -> pd.DataFrame:
     """One row per stored configuration and arm: mean, CI and seeds of the mean accuracy over k."""
-    frames = [
-        table.data
-        for table in leaderboard_tables(stored)[0]
-        if table.name.startswith("configurations_") and table.data is not None
-    ]
+    entries = configuration_entries(stored)
+    frames = [leaderboard(stored.tables, entries, arm, f"configurations_{arm}", "")[0].data for arm in stored.arms]
     every = pd.concat(frames, ignore_index=True)
     every = every[every["statistic"] == MEAN_STATISTIC]
     return every[["arm", "method", "variant", "n_seeds", "mean", "ci_low", "ci_high"]]
@@ -71,7 +67,7 @@ def compare(reference: StoredResults, change: StoredResults) -> Comparison:
             "seeds A, B": merged["n_seeds_a"].astype(str) + ", " + merged["n_seeds_b"].astype(str),
             "A": [number(value) for value in merged["mean_a"]],
             "A's 95% CI": [
-                tables.interval(low, high) for low, high in zip(merged["ci_low_a"], merged["ci_high_a"], strict=True)
+                interval(low, high) for low, high in zip(merged["ci_low_a"], merged["ci_high_a"], strict=True)
             ],
             "B": [number(value) for value in merged["mean_b"]],
             "B - A": [number(value) for value in merged["mean_b"] - merged["mean_a"]],

@@ -420,12 +420,13 @@ def calibrate(plan: Plan, dataset: BeliefDataset) -> dict[str, Calibration]:
         entry = catalog.get_entry(method)
         # The user's overrides that change what a step costs (e.g. precision), not how many there are.
         user = next(spec.user_overrides for spec in plan.to_do if spec.key.method == method)
-        semantic = {name: value for name, value in user.items() if name not in budget_fields(entry)}
+        fields_of_budget = [] if entry.baseline else budget_fields(entry)
+        semantic = {name: value for name, value in user.items() if name not in fields_of_budget}
         timed(entry, semantic)  # warm-up: first calls pay one-time costs (allocations, kernel choice)
         base, train_s, eval_s, starts = timed(entry, semantic)
         own_budget = entry.training_budget is not None
         slopes, relevant = [], []
-        for name in [] if entry.baseline else budget_fields(entry):
+        for name in fields_of_budget:
             doubled = {**semantic, name: 2 * entry.profile_budgets["smoke"][name]}
             if own_budget:
                 larger = resolve_run(entry, entry.default_variant, smoke, arm, 0, plan.dataset, doubled)

@@ -360,15 +360,20 @@ def study_figures(stored: StoredResults, dataset: BeliefDataset | None, why: str
     return outputs
 
 
+def configuration_entries(stored: StoredResults) -> list[figures.ResolvedEntry]:
+    """Every stored (method, variant), labelled by that pair, sorted."""
+    configurations = stored.tables.runs[["method", "variant"]].drop_duplicates().sort_values(["method", "variant"])
+    return [
+        figures.ResolvedEntry(method, variant, f"{method}/{variant}", "", figures.method_cheats(method))
+        for method, variant in configurations.itertuples(index=False)
+    ]
+
+
 def leaderboard_tables(stored: StoredResults) -> tuple[list[Table], list[str]]:
     """Per arm: the leaderboard study's entries, and every stored configuration."""
     study = next(study for study in STUDIES.values() if study.plot == "leaderboard")
     entries = figures.study_entries(study)
-    configurations = stored.tables.runs[["method", "variant"]].drop_duplicates().sort_values(["method", "variant"])
-    every = [
-        figures.ResolvedEntry(method, variant, f"{method}/{variant}", "", figures.method_cheats(method))
-        for method, variant in configurations.itertuples(index=False)
-    ]
+    every = configuration_entries(stored)
     made, missing = [], []
     for arm in stored.arms:
         table, absent = tables.leaderboard(

@@ -242,8 +242,6 @@ def test_policy_samples_by_default_and_plays_the_mean_on_request(small_synth, tm
 
 
 # Learning ------------------------------------------------------------------------------------------
-#: CI-sized: a 256-unit network, 100 iterations, and a tenfold learning rate with four policy epochs
-#: and two value epochs per iteration (paper: 1e-4, K_A = 1, K_C = 10, 4200 iterations).
 def test_a_ci_sized_run_beats_the_random_baseline():
     """The full method (SSDN + AERC), the paper's networks, 150 iterations with a 10x policy
     learning rate (1e-3), trained on the train split of the default synth data set and scored at
