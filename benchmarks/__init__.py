@@ -6,6 +6,6 @@ executors, and the command lines ``python -m benchmarks.replicate`` and
 - :mod:`benchmarks.profiles`: ``smoke`` / ``quick`` / ``paper`` (budgets, seeds, arms, starts);
 - :mod:`benchmarks.catalog`: learning methods and baselines behind one method interface;
 - :mod:`benchmarks.studies`: every figure of the papers as a named study of (method, variant);
-- :mod:`benchmarks.grid`: studies x profile x seeds x arms -> resolved, validated runs;
-- :mod:`benchmarks.executors`: train + evaluate one run (a worker), local pool or Ray.
+- :mod:`benchmarks.running.grid`: studies x profile x seeds x arms -> resolved, validated runs;
+- :mod:`benchmarks.running.executors`: train + evaluate one run (a worker), local pool or Ray.
 """

@@ -20,9 +20,9 @@ from pathlib import Path
 import pandas as pd
 
 from aorbench.errors import AorError, cli_entry
-from benchmarks.claims import evaluate_claims
 from benchmarks.report import StoredResults, configuration_entries, read_results
-from benchmarks.tables import Table, interval, leaderboard, number
+from benchmarks.reporting.claims import evaluate_claims
+from benchmarks.reporting.tables import Table, interval, leaderboard, number
 
 MEAN_STATISTIC = "mean k=1..T"
 """The leaderboard statistic compared: accuracy averaged over k = 1..T, per seed, then over seeds."""

@@ -45,20 +45,6 @@ from aorbench.config import parse_overrides
 from aorbench.errors import AorError, ConfigError, DataError, cli_entry
 from aorbench.nn import set_threads
 from benchmarks import catalog, sessions
-from benchmarks.executors import RunFailure, default_workers, execute_run, git_commit, make_executor
-from benchmarks.grid import (
-    SEMANTIC_SECTIONS,
-    DatasetRef,
-    Grid,
-    RunSpec,
-    budget_fields,
-    build_grid,
-    longest_first,
-    parse_arms,
-    resolve_run,
-    split_overrides,
-    with_precision,
-)
 from benchmarks.profiles import PROFILES, Profile, get_profile
 from benchmarks.results import (
     CONFIG_FILE,
@@ -72,6 +58,20 @@ from benchmarks.results import (
     run_folders,
     verify_folder,
     write_run,
+)
+from benchmarks.running.executors import RunFailure, default_workers, execute_run, git_commit, make_executor
+from benchmarks.running.grid import (
+    SEMANTIC_SECTIONS,
+    DatasetRef,
+    Grid,
+    RunSpec,
+    budget_fields,
+    build_grid,
+    longest_first,
+    parse_arms,
+    resolve_run,
+    split_overrides,
+    with_precision,
 )
 from benchmarks.studies import STUDIES, Study, get_study
 from data.registry import DATASETS, load_dataset

@@ -43,12 +43,13 @@ from aorbench.config import config_from_dict
 from aorbench.errors import AorError, DataError, cli_entry
 from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
-from benchmarks import catalog, figures, results, sessions, tables
-from benchmarks.claims import CLAIMS, CurvesByRun, ResultTables, evaluate_claims
-from benchmarks.figures import FigureOutput
+from benchmarks import catalog, results, sessions
 from benchmarks.profiles import PROFILES
+from benchmarks.reporting import figures, tables
+from benchmarks.reporting.claims import CLAIMS, CurvesByRun, ResultTables, evaluate_claims
+from benchmarks.reporting.figures import FigureOutput
+from benchmarks.reporting.tables import Table
 from benchmarks.studies import STUDIES, Study
-from benchmarks.tables import Table
 from data.germs import load_germs
 from data.rendered_report import contact_sheet
 from data.store import BeliefDataset, cache_root, load

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from benchmarks import catalog
-from benchmarks.claims import CLAIMS, ETRPO_REWARD, ResultTables, evaluate_claims, resolve_variant
-from benchmarks.stats import Verdict
+from benchmarks.reporting.claims import CLAIMS, ETRPO_REWARD, ResultTables, evaluate_claims, resolve_variant
+from benchmarks.reporting.stats import Verdict
 
 HORIZON = 4
 ETRPO = ("etrpo", resolve_variant("etrpo", None))

@@ -7,9 +7,10 @@ import pytest
 import torch
 
 import methods
-from benchmarks import ablation, replicate, results, sessions, tables
-from benchmarks.grid import DatasetRef, build_grid, with_precision
+from benchmarks import ablation, replicate, results, sessions
 from benchmarks.profiles import get_profile
+from benchmarks.reporting import tables
+from benchmarks.running.grid import DatasetRef, build_grid, with_precision
 from benchmarks.studies import STUDIES
 from methods.examples import cem_linear
 from methods.examples.cem_linear import LinearBeliefPolicy

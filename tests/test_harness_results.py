@@ -13,9 +13,9 @@ import torch
 import methods
 from aorbench.errors import AorError, ConfigError
 from benchmarks import catalog, results
-from benchmarks.grid import DatasetRef, build_grid, split_overrides, training_work
 from benchmarks.profiles import PROFILES, get_profile
 from benchmarks.results import RunKey
+from benchmarks.running.grid import DatasetRef, build_grid, split_overrides, training_work
 from benchmarks.studies import STUDIES, StudyUnavailable, get_study, resolve
 from methods.examples.cem_linear import LinearBeliefPolicy
 

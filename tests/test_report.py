@@ -279,7 +279,7 @@ def test_corrupt_run_folder_and_unknown_profile_are_refused(tmp_path, capsys):
 
 
 def test_the_performance_table_gives_ratios_to_the_group_reference_and_the_machine_unit(tmp_path):
-    from benchmarks import tables
+    from benchmarks.reporting import tables
 
     def bench(name, group, mean, role=None, **extra):
         info = {**extra, **({"role": role} if role else {})}

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks import stats
-from benchmarks.stats import Direction, Estimate, Verdict
+from benchmarks.reporting import stats
+from benchmarks.reporting.stats import Direction, Estimate, Verdict
 
 
 def test_mean_ci_of_a_large_normal_sample_matches_the_normal_interval():

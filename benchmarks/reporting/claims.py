@@ -3,8 +3,8 @@
 A :class:`Claim` is a sentence of one paper (with the figure it rests on) and the comparisons
 that test it. A :class:`Comparison` is a contrast of configuration means of one per-run
 :class:`Statistic` (e.g. TD3-VTM's mean accuracy over k = 1..T minus TRPO's) with a
-:class:`~benchmarks.stats.Direction`; :func:`evaluate_claims` gives, per claim and arm, each
-comparison's estimate, its bootstrap CI and a verdict by :data:`~benchmarks.stats.VERDICT_RULES`.
+:class:`~benchmarks.reporting.stats.Direction`; :func:`evaluate_claims` gives, per claim and arm, each
+comparison's estimate, its bootstrap CI and a verdict by :data:`~benchmarks.reporting.stats.VERDICT_RULES`.
 Accuracy claims are tested on two statistics: the mean accuracy over k = 1..T, which decides the
 verdict (the primary statistic), and the accuracy at k = T, shown beside it. A claim is
 evaluated on every arm the results hold; a comparison whose runs are missing is "not run" and
@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from benchmarks import catalog
-from benchmarks.stats import Direction, Estimate, Verdict, combine, contrast, verdict
+from benchmarks.reporting.stats import Direction, Estimate, Verdict, combine, contrast, verdict
 from benchmarks.studies import STUDIES, ResolvedEntry
 
 NON_INFERIORITY_MARGIN = 0.01

@@ -11,7 +11,7 @@ configurations it needs; this module turns the stored runs into the figure:
   the data set again (TD3 fig. 7).
 
 Every line is the mean over seeds; the light band is +-1 standard deviation over seeds (as the
-papers draw it) and the dark band the 95% bootstrap CI of the mean (:mod:`benchmarks.stats`).
+papers draw it) and the dark band the 95% bootstrap CI of the mean (:mod:`benchmarks.reporting.stats`).
 Figures are written as PNG and SVG with fixed metadata and hash salt, so rebuilding from the
 same results gives the same bytes.
 """
@@ -36,8 +36,9 @@ from aorbench.env import ViewpointPlanningVecEnv
 from aorbench.evaluate import EvalConfig, env_config_for
 from aorbench.policy import Policy
 from aorbench.tracks import TrackSet
-from benchmarks import catalog, stats, studies
-from benchmarks.claims import SIGMA, SIGMA_BOUNDS, ResultTables, resolve_variant
+from benchmarks import catalog, studies
+from benchmarks.reporting import stats
+from benchmarks.reporting.claims import SIGMA, SIGMA_BOUNDS, ResultTables, resolve_variant
 from benchmarks.studies import ResolvedEntry, Study
 
 STYLE: dict[str, object] = {

@@ -2,7 +2,7 @@
 
 - :func:`leaderboard`: every method and baseline under one protocol, per arm: accuracy at
   k = 1..T and its mean over k, mean +- std over seeds, 95% bootstrap CI and IQM;
-- :func:`claims_summary` / :func:`claims_details`: the verdicts of :mod:`benchmarks.claims`;
+- :func:`claims_summary` / :func:`claims_details`: the verdicts of :mod:`benchmarks.reporting.claims`;
 - :func:`dataset_table`: the papers' Table 1 (tracks, images per track, images per split);
 - :func:`hyperparameter_table` / :func:`variants_table`: a method's config with each field's
   meaning (E-TRPO Table I) and its variants (PPO-DE Table 2);
@@ -33,10 +33,10 @@ import pandas as pd
 
 from aorbench.errors import AorError
 from aorbench.evaluate import EvalConfig
-from benchmarks import stats
 from benchmarks.catalog import MethodEntry
-from benchmarks.claims import NON_INFERIORITY_MARGIN, ClaimResult, ResultTables
-from benchmarks.stats import VERDICT_RULES, Verdict
+from benchmarks.reporting import stats
+from benchmarks.reporting.claims import NON_INFERIORITY_MARGIN, ClaimResult, ResultTables
+from benchmarks.reporting.stats import VERDICT_RULES, Verdict
 from benchmarks.studies import ResolvedEntry
 from data.rendered_report import statistics_table
 

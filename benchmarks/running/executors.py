@@ -1,6 +1,6 @@
 """Training and evaluating runs: the worker function and the executors that call it.
 
-:func:`execute_run` trains one :class:`~benchmarks.grid.RunSpec` and evaluates it, seeding every
+:func:`execute_run` trains one :class:`~benchmarks.running.grid.RunSpec` and evaluates it, seeding every
 generator from the run key, and returns a :class:`RunResult` (tables, policy bytes, provenance).
 Workers never write results: the driver does (:func:`benchmarks.results.write_run`), so the Ray
 executor needs no file system shared with its workers.
@@ -45,8 +45,8 @@ from aorbench.nn import set_threads
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
 from benchmarks.catalog import get_entry
-from benchmarks.grid import DatasetRef, RunSpec
 from benchmarks.results import RunKey, policy_bytes
+from benchmarks.running.grid import DatasetRef, RunSpec
 from data.store import BeliefDataset
 
 PACKAGES = ("torch", "numpy", "pandas", "scipy", "gymnasium", "aorbench")
