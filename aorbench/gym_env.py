@@ -15,6 +15,11 @@ i, "frame": j})`` starts at frame number j of the split's i-th track. Keyword ar
 ``split``, ``seed``, ``T`` (the horizon) and any :class:`~aorbench.env.EnvConfig` field
 (``threshold``, ``actions``, ``boundary``, ...). If the first view already
 reaches the threshold, the first step ends the episode with no move and reward 0.
+
+The classes here take a :class:`~aorbench.dataset.BeliefDataset`: the core knows no data set
+names. The registered id makes the facade of :mod:`aorgym` (the layer above the core and
+:mod:`data`), whose subclasses resolve ``dataset="synth"`` and ``dataset_options`` through
+:func:`data.registry.load_dataset` and hand the data set down (see docs/design.md).
 """
 
 from __future__ import annotations
@@ -27,16 +32,14 @@ import torch
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from aorbench.dataset import BeliefDataset
 from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
 from aorbench.errors import AorError
 from aorbench.tracks import TrackSet
-from data.registry import load_dataset
-from data.store import BeliefDataset
 
 
 def _make_core(
-    dataset: str | BeliefDataset,
-    dataset_options: dict[str, Any] | None,
+    dataset: BeliefDataset,
     arm: str,
     split: str,
     num_envs: int,
@@ -44,8 +47,7 @@ def _make_core(
     env_kwargs: dict[str, Any],
 ) -> ViewpointPlanningVecEnv:
     config = EnvConfig(**env_kwargs)
-    source = load_dataset(dataset, **(dataset_options or {}))
-    tracks = TrackSet.from_dataset(source, arm, split, belief_floor=config.belief_floor)
+    tracks = TrackSet.from_dataset(dataset, arm, split, belief_floor=config.belief_floor)
     return ViewpointPlanningVecEnv(tracks, config, num_envs=num_envs, seed=seed)
 
 
@@ -78,15 +80,14 @@ class ViewpointPlanningEnv(gymnasium.Env):
 
     def __init__(
         self,
-        dataset: str | BeliefDataset = "synth",
+        dataset: BeliefDataset,
         arm: str = "left",
         split: str = "train",
         seed: int = 0,
-        dataset_options: dict[str, Any] | None = None,
         **env_kwargs,
     ) -> None:
         horizon = env_kwargs.pop("T", 12)
-        self.core = _make_core(dataset, dataset_options, arm, split, 1, seed, {"horizon": horizon, **env_kwargs})
+        self.core = _make_core(dataset, arm, split, 1, seed, {"horizon": horizon, **env_kwargs})
         self.observation_space, self.action_space = _spaces(self.core)
 
     def _info(self) -> dict[str, Any]:
@@ -127,15 +128,14 @@ class ViewpointPlanningVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int,
-        dataset: str | BeliefDataset = "synth",
+        dataset: BeliefDataset,
         arm: str = "left",
         split: str = "train",
         seed: int = 0,
-        dataset_options: dict[str, Any] | None = None,
         **env_kwargs,
     ) -> None:
         horizon = env_kwargs.pop("T", 12)
-        self.core = _make_core(dataset, dataset_options, arm, split, num_envs, seed, {"horizon": horizon, **env_kwargs})
+        self.core = _make_core(dataset, arm, split, num_envs, seed, {"horizon": horizon, **env_kwargs})
         self.num_envs = num_envs
         self.single_observation_space, self.single_action_space = _spaces(self.core)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, num_envs)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from data.store import BeliefDataset
+from aorbench.dataset import BeliefDataset
 
 #: Separates tracks in the flat search key; larger than any track's span of positions.
 KEY_STRIDE = 1.0e7

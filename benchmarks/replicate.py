@@ -42,6 +42,7 @@ from typing import Any, NoReturn
 from tqdm.auto import tqdm
 
 from aorbench.config import parse_overrides
+from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, ConfigError, DataError, cli_entry
 from aorbench.nn import set_threads
 from benchmarks import catalog, sessions
@@ -75,7 +76,6 @@ from benchmarks.running.grid import (
 )
 from benchmarks.studies import STUDIES, Study, get_study
 from data.registry import DATASETS, load_dataset
-from data.store import BeliefDataset
 
 DEFAULT_REPORT_DIR = Path("paper_tables")
 log = logging.getLogger("benchmarks")

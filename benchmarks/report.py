@@ -40,6 +40,7 @@ import pandas as pd
 
 import methods
 from aorbench.config import config_from_dict
+from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, DataError, cli_entry
 from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
@@ -52,7 +53,7 @@ from benchmarks.reporting.tables import Table
 from benchmarks.studies import STUDIES, Study
 from data.germs import load_germs
 from data.rendered_report import contact_sheet
-from data.store import BeliefDataset, cache_root, load
+from data.store import cache_root, load
 
 DEFAULT_OUT = Path("paper_tables")
 BENCH_SUBFOLDER = "bench"

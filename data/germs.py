@@ -16,8 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from aorbench.dataset import ARMS, SPLITS, BeliefDataset
 from aorbench.errors import DataError
-from data.store import ARMS, SPLITS, BeliefDataset, cached_build
+from data.store import cached_build
 
 
 def _read_pickle(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:

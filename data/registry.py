@@ -6,8 +6,9 @@ from pathlib import Path
 from typing import Any
 
 from aorbench.config import replace_checked
+from aorbench.dataset import BeliefDataset
 from aorbench.errors import DataError
-from data.store import BeliefDataset, cached_build
+from data.store import cached_build
 
 DATASETS = ("synth", "rendered", "germs")
 

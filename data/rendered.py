@@ -47,6 +47,7 @@ import pybullet
 from tqdm.auto import tqdm
 
 from aorbench.config import config_to_dict
+from aorbench.dataset import ARMS, SPLITS, BeliefDataset
 from aorbench.errors import DataError
 from data.cnn_classifier import CNNConfig, train_cnn
 from data.rendered_report import EXAMPLES_FILE, contact_sheet_png, recognition_summary
@@ -64,7 +65,7 @@ from data.rendered_scene import (
     render_object,
     start_worker,
 )
-from data.store import ARMS, SPLITS, BeliefDataset, cache_root
+from data.store import cache_root
 
 log = logging.getLogger(__name__)
 

@@ -18,12 +18,12 @@ import pandas as pd
 import torch
 from matplotlib.figure import Figure
 
+from aorbench.dataset import ARMS, SPLITS, BeliefDataset
 from aorbench.env import EnvConfig, ViewpointPlanningVecEnv, fuse, nearest_frames
 from aorbench.errors import DataError
 from aorbench.tracks import TrackSet
 from data.cnn_classifier import torch_threads
 from data.rendered_scene import UNITS_PER_TURN
-from data.store import ARMS, SPLITS, BeliefDataset
 
 EXAMPLES_FILE = "examples.npz"
 ORACLE_MOVES = torch.arange(-512.0, 512.0 + 1.0, 32.0, dtype=torch.float64)

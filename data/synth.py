@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from aorbench.dataset import ARMS, BeliefDataset
 from data.classifier import ClassifierConfig, train_classifier
-from data.store import ARMS, BeliefDataset
 
 UNITS_PER_TURN = 4096
 

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 import torch
 
+from aorbench.dataset import BeliefDataset
 from aorbench.tracks import TrackSet
-from data.store import BeliefDataset
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from aorbench.config import replace_checked
+from aorbench.dataset import SPLITS
 from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
 from aorbench.errors import ConfigError, DataError
 from aorbench.tracks import TrackSet
@@ -18,7 +19,7 @@ from data import rendered, rendered_report
 from data.cnn_classifier import CNNConfig, train_cnn
 from data.rendered import RenderedConfig, plan_tracks, render_cache_folder, render_images, select_meshes
 from data.rendered_scene import UNITS_PER_TURN, SceneRenderer, inspect_mesh, mesh_candidates
-from data.store import SPLITS, cached_build
+from data.store import cached_build
 
 TINY = RenderedConfig(
     n_objects=3,

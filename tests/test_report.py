@@ -12,11 +12,12 @@ import pytest
 
 import baselines
 from aorbench.config import config_to_dict
+from aorbench.dataset import BeliefDataset
 from aorbench.evaluate import EvalConfig
 from benchmarks import results
 from benchmarks.report import build_report, main
 from data.rendered_report import EXAMPLES_FILE
-from data.store import BeliefDataset, cache_root, save
+from data.store import cache_root, save
 from methods.td3_vtm import DeterministicPolicy
 
 HORIZON = 4

@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from aorbench.dataset import BeliefDataset
 from aorbench.errors import DataError
 from data import store
-from data.store import BeliefDataset
 from tests.conftest import make_dataset
 
 

@@ -37,10 +37,10 @@ import pytest
 import torch
 from torch import nn
 
+from aorbench.dataset import BeliefDataset
 from aorbench.env import ViewpointPlanningVecEnv
 from aorbench.nn import set_threads
 from aorbench.tracks import TrackSet
-from data.store import BeliefDataset
 from methods import ppo_de
 
 N_OBJECTS = 136

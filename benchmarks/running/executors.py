@@ -38,6 +38,7 @@ import pandas as pd
 import torch
 
 from aorbench.config import config_from_dict
+from aorbench.dataset import BeliefDataset
 from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
 from aorbench.errors import AorError
 from aorbench.evaluate import EvalConfig, evaluate
@@ -47,7 +48,6 @@ from aorbench.tracks import TrackSet
 from benchmarks.catalog import get_entry
 from benchmarks.results import RunKey, policy_bytes
 from benchmarks.running.grid import DatasetRef, RunSpec
-from data.store import BeliefDataset
 
 PACKAGES = ("torch", "numpy", "pandas", "scipy", "gymnasium", "aorbench")
 
