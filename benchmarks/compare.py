@@ -20,9 +20,10 @@ from pathlib import Path
 import pandas as pd
 
 from aorbench.errors import AorError, cli_entry
-from benchmarks.report import StoredResults, configuration_entries, read_results
 from benchmarks.reporting.claims import evaluate_claims
+from benchmarks.reporting.figures import configuration_entries, report_curve_metrics
 from benchmarks.reporting.tables import Table, interval, leaderboard, number
+from benchmarks.results import StoredResults, read_results
 
 MEAN_STATISTIC = "mean k=1..T"
 """The leaderboard statistic compared: accuracy averaged over k = 1..T, per seed, then over seeds."""
@@ -120,8 +121,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 @cli_entry
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
-    reference = read_results(args.reference, args.profile)
-    change = read_results(args.change, reference.profile)
+    reference = read_results(args.reference, args.profile, report_curve_metrics())
+    change = read_results(args.change, reference.profile, report_curve_metrics())
     text = to_markdown(compare(reference, change))
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)

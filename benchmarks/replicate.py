@@ -27,7 +27,6 @@ import argparse
 import contextlib
 import fcntl
 import heapq
-import json
 import logging
 import math
 import os
@@ -45,19 +44,23 @@ from aorbench.config import parse_overrides
 from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, ConfigError, DataError, cli_entry
 from aorbench.nn import set_threads
-from benchmarks import catalog, sessions
+from benchmarks import catalog
 from benchmarks.profiles import PROFILES, Profile, get_profile
 from benchmarks.results import (
-    CONFIG_FILE,
     DEFAULT_RESULTS,
     RUNS_SUBFOLDER,
     CorruptRun,
     RunKey,
+    append_session,
+    estimate_path,
+    estimated_runs,
     export_tables,
     load_runs,
     remove_stale_partials,
     run_folders,
+    stored_config,
     verify_folder,
+    write_estimate,
     write_run,
 )
 from benchmarks.running.executors import RunFailure, default_workers, execute_run, git_commit, make_executor
@@ -212,7 +215,7 @@ def scan_results(runs_root: Path, grid: Grid, dataset: DatasetRef) -> tuple[froz
         spec = specs.get(folder.name)
         if spec is None:
             continue
-        stored = json.loads((folder / CONFIG_FILE).read_text())
+        stored = stored_config(folder)
         expected = spec.stored_config(dataset)
         for section in SEMANTIC_SECTIONS:
             if stored.get(section) != expected[section]:
@@ -334,14 +337,14 @@ def _record_session(
 ) -> None:
     """Append the session's cost, with the last dry run's estimate of exactly these runs if it made one."""
     results = Path(args.results)
-    estimates = sessions.estimated_runs(
-        sessions.estimate_path(results, plan.dataset.name, plan.dataset.hash, plan.profile.name)
+    estimates = estimated_runs(
+        estimate_path(results, plan.dataset.name, plan.dataset.hash, plan.profile.name)
     )
     workers = (args.workers or default_workers()) if args.executor == "local" else args.workers
     estimated = None
     if run_seconds and workers and all(name in estimates for name in run_seconds):
         estimated = makespan([estimates[name] for name in run_seconds], workers)
-    sessions.append_session(
+    append_session(
         results,
         {
             "started_utc": started_utc,
@@ -494,8 +497,8 @@ def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> Non
     plural = "s" if workers != 1 else ""
     wall_s = makespan(list(estimates.values()), workers)
     if estimates:
-        path = sessions.estimate_path(Path(args.results), plan.dataset.name, plan.dataset.hash, plan.profile.name)
-        sessions.write_estimate(path, workers, estimates, wall_s)
+        path = estimate_path(Path(args.results), plan.dataset.name, plan.dataset.hash, plan.profile.name)
+        write_estimate(path, workers, estimates, wall_s)
     print(
         f"{len(plan.grid.runs)} runs ({plan.profile.name} profile, {plan.dataset.name}-{plan.dataset.hash[:8]}, "
         f"studies: {', '.join(plan.grid.studies) or 'none'}): {len(plan.done)} done, {len(to_do)} to do"

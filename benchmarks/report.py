@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import base64
 import html
-import io
 import json
 import logging
 import os
@@ -32,11 +31,9 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import pandas as pd
 
 import methods
 from aorbench.config import config_from_dict
@@ -44,12 +41,13 @@ from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, DataError, cli_entry
 from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
-from benchmarks import catalog, results, sessions
+from benchmarks import catalog, results
 from benchmarks.profiles import PROFILES
 from benchmarks.reporting import figures, tables
-from benchmarks.reporting.claims import CLAIMS, CurvesByRun, ResultTables, evaluate_claims
+from benchmarks.reporting.claims import evaluate_claims
 from benchmarks.reporting.figures import FigureOutput
 from benchmarks.reporting.tables import Table
+from benchmarks.results import StoredResults
 from benchmarks.studies import STUDIES, Study
 from data.germs import load_germs
 from data.rendered_report import contact_sheet
@@ -184,109 +182,6 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
     return "\n".join(parts) + "\n"
 
 
-# Reading the results ---------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class StoredResults:
-    """The verified runs of one data set and one profile, and what they were made with."""
-
-    runs_root: Path
-    results_folder: Path
-    dataset: str
-    dataset_hash: str
-    profile: str
-    other_profiles: tuple[str, ...]
-    tables: ResultTables
-    configs: dict[results.RunKey, dict[str, Any]] = field(repr=False)
-    provenance: pd.DataFrame = field(repr=False)
-    """One row per run: commit, dirty, machine, package:<name> columns."""
-
-    @property
-    def arms(self) -> list[str]:
-        return self.tables.arms
-
-
-def _runs_root(results_root: Path) -> Path:
-    """``results_root/runs`` if it exists (a results folder), else ``results_root`` (a runs folder)."""
-    nested = Path(results_root) / results.RUNS_SUBFOLDER
-    return nested if nested.is_dir() else Path(results_root)
-
-
-def _provenance_row(provenance: dict[str, Any]) -> dict[str, Any]:
-    code = provenance.get("code", {})
-    machine = provenance.get("machine", {})
-    row = {
-        "commit": code.get("commit") or "unknown",
-        "dirty": code.get("dirty"),
-        "machine": f"{machine.get('node', '?')}: {machine.get('platform', '?')}, {machine.get('cpu_count', '?')} CPUs",
-    }
-    for package, version in sorted(provenance.get("packages", {}).items()):
-        row[f"package:{package}"] = version
-    return row
-
-
-def report_curve_metrics() -> tuple[str, ...]:
-    """The training-curve columns the report uses: those its figures draw and its claims test."""
-    drawn = figures.curve_metrics(list(STUDIES.values()))
-    tested = [metric for claim in CLAIMS for metric in claim.curve_metrics]
-    return tuple(dict.fromkeys([*drawn, *tested]))
-
-
-def read_curves(runs_root: Path, keys: Sequence[results.RunKey], metrics: Sequence[str]) -> CurvesByRun:
-    """The columns ``metrics`` of the (verified) runs' training curves, wide, by run. Reading only
-    what the report uses keeps a rebuild of paper-sized results (thousands of logged iterations
-    per run) to seconds."""
-    wanted = set(metrics)
-    curves: CurvesByRun = {}
-    for key in keys:
-        text = (results.run_folder(runs_root, key) / results.CURVES_FILE).read_text()
-        columns = [column for column in text.split("\n", 1)[0].split(",") if column in wanted]
-        if columns:
-            frame = pd.read_csv(io.StringIO(text), usecols=["step", *columns], index_col="step")
-            curves.setdefault((key.method, key.variant, key.arm), {})[key.seed] = frame
-    return curves
-
-
-def read_results(results_root: Path, profile: str | None = None) -> StoredResults:
-    """Verify every run folder and load one profile's runs; AorError (one line) on bad input."""
-    runs_root = _runs_root(results_root)
-    folders = results.run_folders(runs_root)
-    if not folders:
-        raise AorError(f"no stored runs under {runs_root} (run python -m benchmarks.replicate first)")
-    try:
-        keys = [results.verify_folder(folder) for folder in folders]
-    except results.CorruptRun as error:
-        raise AorError(f"{error}; rerun python -m benchmarks.replicate to redo it") from None
-    runs = results.load_runs(runs_root)
-    dataset, digest = results.require_one_dataset(runs, where=str(runs_root))
-    present = set(runs["profile"])
-    known = [name for name in PROFILES if name in present]
-    stored = known + sorted(present - set(known))
-    if profile is None:
-        profile = (known or stored)[-1]
-    elif profile not in stored:
-        raise AorError(f"no runs of profile {profile!r} under {runs_root} (stored: {', '.join(stored)})")
-    keys = [key for key in keys if key.profile == profile]
-    configs, provenance_rows = {}, []
-    for key in keys:
-        folder = results.run_folder(runs_root, key)
-        configs[key] = json.loads((folder / results.CONFIG_FILE).read_text())
-        provenance_rows.append(_provenance_row(json.loads((folder / results.PROVENANCE_FILE).read_text())))
-    return StoredResults(
-        runs_root=runs_root,
-        results_folder=runs_root.parent if runs_root.name == results.RUNS_SUBFOLDER else runs_root,
-        dataset=dataset,
-        dataset_hash=digest,
-        profile=profile,
-        other_profiles=tuple(name for name in stored if name != profile),
-        tables=ResultTables(
-            runs[runs["profile"] == profile].reset_index(drop=True),
-            read_curves(runs_root, keys, report_curve_metrics()),
-        ),
-        configs=configs,
-        provenance=pd.DataFrame(provenance_rows),
-    )
-
-
 def find_dataset(digest: str, germs_dir: Path | None = None) -> tuple[BeliefDataset | None, str]:
     """The data set with content hash ``digest`` from the build cache (or ``germs_dir``), never built
     here; (None, why) if it is not there."""
@@ -362,20 +257,11 @@ def study_figures(stored: StoredResults, dataset: BeliefDataset | None, why: str
     return outputs
 
 
-def configuration_entries(stored: StoredResults) -> list[figures.ResolvedEntry]:
-    """Every stored (method, variant), labelled by that pair, sorted."""
-    configurations = stored.tables.runs[["method", "variant"]].drop_duplicates().sort_values(["method", "variant"])
-    return [
-        figures.ResolvedEntry(method, variant, f"{method}/{variant}", "", figures.method_cheats(method))
-        for method, variant in configurations.itertuples(index=False)
-    ]
-
-
 def leaderboard_tables(stored: StoredResults) -> tuple[list[Table], list[str]]:
     """Per arm: the leaderboard study's entries, and every stored configuration."""
     study = next(study for study in STUDIES.values() if study.plot == "leaderboard")
     entries = figures.study_entries(study)
-    every = configuration_entries(stored)
+    every = figures.configuration_entries(stored)
     made, missing = [], []
     for arm in stored.arms:
         table, absent = tables.leaderboard(
@@ -565,7 +451,7 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
 
     provenance = tables.provenance_tables(stored.provenance)
     cost = tables.cost_table(runs)
-    recorded = sessions.load_sessions(stored.results_folder)
+    recorded = results.load_sessions(stored.results_folder)
     scheduling = tables.sessions_table(
         recorded[(recorded["profile"] == stored.profile) & (recorded["dataset_hash"] == stored.dataset_hash)]
     )
@@ -625,7 +511,7 @@ def build_report(
 ) -> Path:
     """Build the report from the runs under ``results_root`` (a results folder with a ``runs``
     subfolder, or the runs folder itself) into ``out_dir``; return the path of ``report.html``."""
-    stored = read_results(Path(results_root), profile)
+    stored = results.read_results(Path(results_root), profile, figures.report_curve_metrics())
     blocks, files = build_document(stored, germs_dir)
     title = f"aorbench report: {stored.dataset}, {stored.profile}"
     files["report.md"] = to_markdown(blocks).encode()

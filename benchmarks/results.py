@@ -1,4 +1,9 @@
-"""The results store: one folder per run, written atomically, verified by checksums.
+"""The results seam: the one module that writes and reads stored runs.
+
+The running wing (:mod:`benchmarks.running`, ``replicate``, ``ablation``) writes through it; the
+reporting wing (:mod:`benchmarks.reporting`, ``report``, ``compare``) reads through it
+(:func:`read_results` -> :class:`StoredResults` holding :class:`ResultTables`). No other module
+opens a run folder's files.
 
 Layout (``root`` is the runs folder, ``results/runs`` by default)::
 
@@ -19,27 +24,45 @@ folder that is ignored and cleaned up. A folder whose checksums are missing or d
 corrupt: :func:`is_complete` logs it and answers False, so the harness redoes the run.
 
 The folder name is derived from the :class:`RunKey`; the true names (a variant such as
-``BL+SSDN+ER(c=0.3)``) are kept in ``config.json``, which is what every loader reads.
+``BL+SSDN+ER(c=0.3)``) are kept in ``config.json``, which is what every loader reads
+(:func:`stored_config`).
+
+Grid sessions: What each grid session cost, beside what ``--dry-run`` predicted: the report's scheduling check.
+
+Run folders hold each run's own compute time. Two more records live beside them:
+
+- ``RESULTS/estimates/DATASET-HASH8-PROFILE.json``: the last ``--dry-run``'s estimate of every run
+  still to do (seconds, by run folder name) and of the grid's wall time on its workers;
+- ``RESULTS/sessions.jsonl``: one line per grid session that ran to its end (an interrupted
+  session leaves none; its finished runs are in their folders): wall time, workers, the compute of
+  its runs, and the dry run's estimate for exactly those runs where one was made.
+
+From them the report shows, per session, the wall time against the ideal ``compute / workers``
+(longest-first scheduling with no idle worker and no serial tail gives a ratio near 1) and against
+the estimate.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import logging
 import os
 import re
 import shutil
 import tempfile
-from dataclasses import asdict, dataclass, fields
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import pandas as pd
 
 from aorbench.errors import AorError
 from aorbench.policy import Policy, load_policy, save_policy
 from benchmarks.catalog import import_policy_types
+from benchmarks.profiles import PROFILES
 
 log = logging.getLogger(__name__)
 
@@ -239,7 +262,7 @@ def verify_folder(folder: Path) -> RunKey:
         if _sha256(path) != expected:
             raise CorruptRun(f"run folder {folder}: {name} does not match its checksum")
     try:
-        key = RunKey.from_dict(json.loads((folder / CONFIG_FILE).read_text())["key"])
+        key = RunKey.from_dict(stored_config(folder)["key"])
     except (ValueError, KeyError, TypeError) as error:
         raise CorruptRun(f"run folder {folder}: {CONFIG_FILE} has no valid key ({error})") from None
     if key.folder_name != folder.name:
@@ -314,9 +337,15 @@ def _checked_folder(root: Path, key: RunKey) -> Path:
     return folder
 
 
+def stored_config(folder: Path) -> dict[str, Any]:
+    """The ``config.json`` of a run folder as stored (the one place it is read; not verified:
+    :func:`load_run_config` verifies first)."""
+    return json.loads((folder / CONFIG_FILE).read_text())
+
+
 def load_run_config(root: Path, key: RunKey) -> dict[str, Any]:
     """The stored ``config.json`` of a complete run (with its ``key`` entry)."""
-    return json.loads((_checked_folder(root, key) / CONFIG_FILE).read_text())
+    return stored_config(_checked_folder(root, key))
 
 
 def load_run_policy(root: Path, key: RunKey) -> Policy:
@@ -423,3 +452,218 @@ def export_tables(root: Path, out_dir: Path | None = None) -> list[Path]:
             os.replace(staging, path)
             written.append(path)
     return written
+
+
+# Grid sessions and dry-run estimates -----------------------------------------------------------------
+ESTIMATES_SUBFOLDER = "estimates"
+SESSIONS_FILE = "sessions.jsonl"
+SESSION_COLUMNS = (
+    "started_utc",
+    "dataset",
+    "dataset_hash",
+    "profile",
+    "executor",
+    "workers",
+    "runs",
+    "failed",
+    "wall_s",
+    "compute_s",
+    "longest_run_s",
+    "estimated_wall_s",
+)
+
+
+def estimate_path(results: Path, dataset: str, dataset_hash: str, profile: str) -> Path:
+    return Path(results) / ESTIMATES_SUBFOLDER / f"{dataset}-{dataset_hash[:8]}-{profile}.json"
+
+
+def write_estimate(path: Path, workers: int, per_run_s: dict[str, float], wall_s: float) -> None:
+    """Store a dry run's estimate (a temporary name, then rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    staging = path.with_name(f".{path.name}.tmp")
+    staging.write_text(json.dumps({"workers": workers, "wall_s": wall_s, "runs": per_run_s}, indent=2, sort_keys=True))
+    os.replace(staging, path)
+
+
+def estimated_runs(path: Path) -> dict[str, float]:
+    """Per-run estimates of the last dry run (folder name -> seconds); empty if there was none."""
+    try:
+        return {str(name): float(seconds) for name, seconds in json.loads(path.read_text())["runs"].items()}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
+
+
+def append_session(results: Path, record: dict[str, Any]) -> None:
+    """Append one session line (a single write of one line, flushed to disk)."""
+    unknown = set(record) - set(SESSION_COLUMNS)
+    if unknown:
+        raise ValueError(f"unknown session fields {sorted(unknown)}")
+    path = Path(results) / SESSIONS_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    line = json.dumps({name: record.get(name) for name in SESSION_COLUMNS}, sort_keys=True) + "\n"
+    with open(path, "a") as handle:
+        handle.write(line)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def load_sessions(results: Path) -> pd.DataFrame:
+    """Every recorded session, oldest first; lines that do not parse (a torn last line) are skipped."""
+    path = Path(results) / SESSIONS_FILE
+    rows = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(row, dict):
+                rows.append({name: row.get(name) for name in SESSION_COLUMNS})
+    return pd.DataFrame(rows, columns=list(SESSION_COLUMNS))
+
+
+# The data model of stored runs ----------------------------------------------------------------------
+class Configuration(Protocol):
+    """Anything naming one resolved configuration (a study entry, a claim's group)."""
+
+    method: str
+    variant: str
+
+
+CurvesByRun = dict[tuple[str, str, str], dict[int, pd.DataFrame]]
+"""(method, variant, arm) -> seed -> that run's training curve (index: step; one column per metric)."""
+
+
+@dataclass(frozen=True)
+class ResultTables:
+    """The runs of one data set and profile: the :func:`~benchmarks.results.load_runs` table (one
+    row per run and k) and each run's training curve, wide (:meth:`from_long` takes the long form
+    of :func:`~benchmarks.results.load_curves`)."""
+
+    runs: pd.DataFrame
+    curves: CurvesByRun
+    _runs_by: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        by = {key: frame for key, frame in self.runs.groupby(["method", "variant", "arm"], sort=False)}
+        object.__setattr__(self, "_runs_by", by)
+
+    @classmethod
+    def from_long(cls, runs: pd.DataFrame, curves: pd.DataFrame) -> ResultTables:
+        """From long curves (columns method, variant, arm, seed, step, metric, value)."""
+        wide: CurvesByRun = {}
+        for (method, variant, arm, seed), frame in curves.groupby(["method", "variant", "arm", "seed"], sort=True):
+            table = frame.pivot_table(index="step", columns="metric", values="value", aggfunc="first")
+            wide.setdefault((method, variant, arm), {})[int(seed)] = table.rename_axis(columns=None)
+        return cls(runs, wide)
+
+    def runs_of(self, config: Configuration, arm: str) -> pd.DataFrame:
+        """Rows of one resolved configuration (anything with ``method`` and ``variant``) on ``arm``."""
+        return self._runs_by.get((config.method, config.variant, arm), self.runs.iloc[:0])
+
+    def curves_of(self, config: Configuration, arm: str) -> dict[int, pd.DataFrame]:
+        """Seed -> training curve of one resolved configuration on ``arm`` ({} if none is stored)."""
+        return self.curves.get((config.method, config.variant, arm), {})
+
+    @property
+    def arms(self) -> list[str]:
+        return sorted(set(self.runs["arm"]))
+
+
+# Reading a results folder (what the report and compare read) -------------------------------------------------------
+@dataclass(frozen=True)
+class StoredResults:
+    """The verified runs of one data set and one profile, and what they were made with."""
+
+    runs_root: Path
+    results_folder: Path
+    dataset: str
+    dataset_hash: str
+    profile: str
+    other_profiles: tuple[str, ...]
+    tables: ResultTables
+    configs: dict[RunKey, dict[str, Any]] = field(repr=False)
+    provenance: pd.DataFrame = field(repr=False)
+    """One row per run: commit, dirty, machine, package:<name> columns."""
+
+    @property
+    def arms(self) -> list[str]:
+        return self.tables.arms
+
+
+def _runs_root(results_root: Path) -> Path:
+    """``results_root/runs`` if it exists (a results folder), else ``results_root`` (a runs folder)."""
+    nested = Path(results_root) / RUNS_SUBFOLDER
+    return nested if nested.is_dir() else Path(results_root)
+
+
+def _provenance_row(provenance: dict[str, Any]) -> dict[str, Any]:
+    code = provenance.get("code", {})
+    machine = provenance.get("machine", {})
+    row = {
+        "commit": code.get("commit") or "unknown",
+        "dirty": code.get("dirty"),
+        "machine": f"{machine.get('node', '?')}: {machine.get('platform', '?')}, {machine.get('cpu_count', '?')} CPUs",
+    }
+    for package, version in sorted(provenance.get("packages", {}).items()):
+        row[f"package:{package}"] = version
+    return row
+
+
+def read_curves(runs_root: Path, keys: Sequence[RunKey], metrics: Sequence[str]) -> CurvesByRun:
+    """The columns ``metrics`` of the (verified) runs' training curves, wide, by run. Reading only
+    what the report uses keeps a rebuild of paper-sized results (thousands of logged iterations
+    per run) to seconds."""
+    wanted = set(metrics)
+    curves: CurvesByRun = {}
+    for key in keys:
+        text = (run_folder(runs_root, key) / CURVES_FILE).read_text()
+        columns = [column for column in text.split("\n", 1)[0].split(",") if column in wanted]
+        if columns:
+            frame = pd.read_csv(io.StringIO(text), usecols=["step", *columns], index_col="step")
+            curves.setdefault((key.method, key.variant, key.arm), {})[key.seed] = frame
+    return curves
+
+
+def read_results(
+    results_root: Path, profile: str | None = None, curve_metrics: Sequence[str] = ()
+) -> StoredResults:
+    """Verify every run folder and load one profile's runs (with the training-curve columns
+    ``curve_metrics``); AorError (one line) on bad input."""
+    runs_root = _runs_root(results_root)
+    folders = run_folders(runs_root)
+    if not folders:
+        raise AorError(f"no stored runs under {runs_root} (run python -m benchmarks.replicate first)")
+    try:
+        keys = [verify_folder(folder) for folder in folders]
+    except CorruptRun as error:
+        raise AorError(f"{error}; rerun python -m benchmarks.replicate to redo it") from None
+    runs = load_runs(runs_root)
+    dataset, digest = require_one_dataset(runs, where=str(runs_root))
+    present = set(runs["profile"])
+    known = [name for name in PROFILES if name in present]
+    stored = known + sorted(present - set(known))
+    if profile is None:
+        profile = (known or stored)[-1]
+    elif profile not in stored:
+        raise AorError(f"no runs of profile {profile!r} under {runs_root} (stored: {', '.join(stored)})")
+    keys = [key for key in keys if key.profile == profile]
+    configs, provenance_rows = {}, []
+    for key in keys:
+        folder = run_folder(runs_root, key)
+        configs[key] = stored_config(folder)
+        provenance_rows.append(_provenance_row(json.loads((folder / PROVENANCE_FILE).read_text())))
+    return StoredResults(
+        runs_root=runs_root,
+        results_folder=runs_root.parent if runs_root.name == RUNS_SUBFOLDER else runs_root,
+        dataset=dataset,
+        dataset_hash=digest,
+        profile=profile,
+        other_profiles=tuple(name for name in stored if name != profile),
+        tables=ResultTables(
+            runs[runs["profile"] == profile].reset_index(drop=True),
+            read_curves(runs_root, keys, curve_metrics),
+        ),
+        configs=configs,
+        provenance=pd.DataFrame(provenance_rows),
+    )

@@ -7,8 +7,9 @@ import pandas as pd
 import pytest
 
 from benchmarks import catalog
-from benchmarks.reporting.claims import CLAIMS, ETRPO_REWARD, ResultTables, evaluate_claims, resolve_variant
+from benchmarks.reporting.claims import CLAIMS, ETRPO_REWARD, evaluate_claims, resolve_variant
 from benchmarks.reporting.stats import Verdict
+from benchmarks.results import ResultTables
 
 HORIZON = 4
 ETRPO = ("etrpo", resolve_variant("etrpo", None))

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import methods
-from benchmarks import ablation, replicate, results, sessions
+from benchmarks import ablation, replicate, results
 from benchmarks.profiles import get_profile
 from benchmarks.reporting import tables
 from benchmarks.running.grid import DatasetRef, build_grid, with_precision
@@ -135,7 +135,7 @@ def test_dry_run_lists_the_grid_and_trains_nothing(capsys, tmp_path, monkeypatch
     assert "4 runs" in out and "0 done, 4 to do" in out and "estimated wall time:" in out
     assert not (tmp_path / "results" / "runs").exists() and not (tmp_path / "results" / "sessions.jsonl").exists()
     (estimate,) = (tmp_path / "results" / "estimates").iterdir()
-    per_run = sessions.estimated_runs(estimate)
+    per_run = results.estimated_runs(estimate)
     assert len(per_run) == 4 and all(seconds > 0 for seconds in per_run.values())
 
 
@@ -144,11 +144,11 @@ def test_a_session_records_its_cost_beside_the_dry_run_estimate(capsys, tmp_path
     assert replicate.main([*argv, "--dry-run"]) == 0
     assert replicate.main(argv) == 0
     assert replicate.main(argv) == 0  # nothing left to do: no session line
-    (session,) = sessions.load_sessions(tmp_path / "results").itertuples(index=False)
+    (session,) = results.load_sessions(tmp_path / "results").itertuples(index=False)
     assert session.runs == 4 and session.failed == 0 and session.workers == 1 and session.profile == "smoke"
     assert 0 < session.longest_run_s <= session.compute_s <= session.wall_s * session.workers + 1e-9
     assert session.estimated_wall_s > 0
-    table = tables.sessions_table(sessions.load_sessions(tmp_path / "results"))
+    table = tables.sessions_table(results.load_sessions(tmp_path / "results"))
     assert table.display.shape[0] == 1 and "wall / ideal" in table.display.columns
 
 

@@ -17,14 +17,15 @@ import abc
 import dataclasses
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from benchmarks import catalog
 from benchmarks.reporting.stats import Direction, Estimate, Verdict, combine, contrast, verdict
-from benchmarks.studies import STUDIES, ResolvedEntry
+from benchmarks.results import ResultTables
+from benchmarks.studies import STUDIES
 
 NON_INFERIORITY_MARGIN = 0.01
 """How much lower accuracy (absolute) "A >= B" tolerates: one percentage point."""
@@ -439,46 +440,6 @@ CLAIMS: tuple[Claim, ...] = (
 
 
 # Evaluation ---------------------------------------------------------------------------------------
-CurvesByRun = dict[tuple[str, str, str], dict[int, pd.DataFrame]]
-"""(method, variant, arm) -> seed -> that run's training curve (index: step; one column per metric)."""
-
-
-@dataclass(frozen=True)
-class ResultTables:
-    """The runs of one data set and profile: the :func:`~benchmarks.results.load_runs` table (one
-    row per run and k) and each run's training curve, wide (:meth:`from_long` takes the long form
-    of :func:`~benchmarks.results.load_curves`)."""
-
-    runs: pd.DataFrame
-    curves: CurvesByRun
-    _runs_by: dict = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        by = {key: frame for key, frame in self.runs.groupby(["method", "variant", "arm"], sort=False)}
-        object.__setattr__(self, "_runs_by", by)
-
-    @classmethod
-    def from_long(cls, runs: pd.DataFrame, curves: pd.DataFrame) -> ResultTables:
-        """From long curves (columns method, variant, arm, seed, step, metric, value)."""
-        wide: CurvesByRun = {}
-        for (method, variant, arm, seed), frame in curves.groupby(["method", "variant", "arm", "seed"], sort=True):
-            table = frame.pivot_table(index="step", columns="metric", values="value", aggfunc="first")
-            wide.setdefault((method, variant, arm), {})[int(seed)] = table.rename_axis(columns=None)
-        return cls(runs, wide)
-
-    def runs_of(self, config: Group | ResolvedEntry, arm: str) -> pd.DataFrame:
-        """Rows of one resolved configuration (anything with ``method`` and ``variant``) on ``arm``."""
-        return self._runs_by.get((config.method, config.variant, arm), self.runs.iloc[:0])
-
-    def curves_of(self, config: Group | ResolvedEntry, arm: str) -> dict[int, pd.DataFrame]:
-        """Seed -> training curve of one resolved configuration on ``arm`` ({} if none is stored)."""
-        return self.curves.get((config.method, config.variant, arm), {})
-
-    @property
-    def arms(self) -> list[str]:
-        return sorted(set(self.runs["arm"]))
-
-
 @dataclass(frozen=True)
 class ComparisonResult:
     """One comparison of one claim on one arm, for one statistic."""

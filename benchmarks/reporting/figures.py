@@ -38,7 +38,8 @@ from aorbench.policy import Policy
 from aorbench.tracks import TrackSet
 from benchmarks import catalog, studies
 from benchmarks.reporting import stats
-from benchmarks.reporting.claims import SIGMA, SIGMA_BOUNDS, ResultTables, resolve_variant
+from benchmarks.reporting.claims import CLAIMS, SIGMA, SIGMA_BOUNDS, resolve_variant
+from benchmarks.results import ResultTables, StoredResults
 from benchmarks.studies import ResolvedEntry, Study
 
 STYLE: dict[str, object] = {
@@ -495,3 +496,20 @@ def track_figure(
     if missing:
         caption += f" Not run: {'; '.join(missing)}."
     return FigureOutput(study.name, study, caption, png, svg, pd.concat(frames, ignore_index=True), tuple(missing))
+
+
+# What the report reads of stored runs ------------------------------------------------------------
+def report_curve_metrics() -> tuple[str, ...]:
+    """The training-curve columns the report uses: those its figures draw and its claims test."""
+    drawn = curve_metrics(list(studies.STUDIES.values()))
+    tested = [metric for claim in CLAIMS for metric in claim.curve_metrics]
+    return tuple(dict.fromkeys([*drawn, *tested]))
+
+
+def configuration_entries(stored: StoredResults) -> list[ResolvedEntry]:
+    """Every stored (method, variant), labelled by that pair, sorted."""
+    configurations = stored.tables.runs[["method", "variant"]].drop_duplicates().sort_values(["method", "variant"])
+    return [
+        ResolvedEntry(method, variant, f"{method}/{variant}", "", method_cheats(method))
+        for method, variant in configurations.itertuples(index=False)
+    ]

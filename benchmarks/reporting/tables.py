@@ -35,8 +35,9 @@ from aorbench.errors import AorError
 from aorbench.evaluate import EvalConfig
 from benchmarks.catalog import MethodEntry
 from benchmarks.reporting import stats
-from benchmarks.reporting.claims import NON_INFERIORITY_MARGIN, ClaimResult, ResultTables
+from benchmarks.reporting.claims import NON_INFERIORITY_MARGIN, ClaimResult
 from benchmarks.reporting.stats import VERDICT_RULES, Verdict
+from benchmarks.results import ResultTables
 from benchmarks.studies import ResolvedEntry
 from data.rendered_report import statistics_table
 
