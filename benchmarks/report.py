@@ -375,7 +375,6 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     """Every block of the report and every file it writes (relative path -> bytes)."""
     dataset, why = find_dataset(stored.dataset_hash, germs_dir)
     files: dict[str, bytes] = {}
-    made: list[Table] = []
 
     claim_results = evaluate_claims(stored.tables)
     claim_tables = [tables.claims_summary(claim_results), tables.claims_details(claim_results)]
@@ -389,7 +388,7 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
                 index=False, lineterminator="\n", float_format="%.6g"
             ).encode()
     entries = registered_entries()
-    data_blocks, data_tables, data_files = dataset_blocks(stored, dataset, why)
+    data_blocks, _data_tables, data_files = dataset_blocks(stored, dataset, why)
     files.update(data_files)
     bench_files = sorted((stored.results_folder / BENCH_SUBFOLDER).glob("*.json"))
     performance = tables.performance_table(bench_files)
@@ -475,11 +474,8 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     blocks.insert(
         next(i for i, block in enumerate(blocks) if isinstance(block, Heading) and block.level == 2), Contents(sections)
     )
-    made += claim_tables + board_tables + data_tables + method_tables + protocol + [deviations, *provenance, cost]
-    if scheduling:
-        made.append(scheduling)
-    made += [performance] if performance else []
-    for table in made:
+    # Every table shown is written as files, and only those: one list, read off the document.
+    for table in (block.table for block in blocks if isinstance(block, TableBlock)):
         files.update({path: content.encode() for path, content in table.files().items()})
     return blocks, files
 
