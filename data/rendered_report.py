@@ -23,7 +23,6 @@ from aorbench.env import EnvConfig, ViewpointPlanningVecEnv, fuse, nearest_frame
 from aorbench.errors import DataError
 from aorbench.tracks import TrackSet
 from data.cnn_classifier import torch_threads
-from data.rendered_scene import UNITS_PER_TURN
 
 EXAMPLES_FILE = "examples.npz"
 ORACLE_MOVES = torch.arange(-512.0, 512.0 + 1.0, 32.0, dtype=torch.float64)
@@ -63,6 +62,10 @@ def contact_sheet(source: BeliefDataset | dict[str, np.ndarray]) -> Figure:
     ``source`` is a rendered data set or the example arrays of a build (:func:`load_examples`).
     """
     examples = load_examples(source) if isinstance(source, BeliefDataset) else source
+    # Imported here: the scene module imports pybullet (and prints its build banner), which a
+    # report without a rendered data set's example frames should not pay for.
+    from data.rendered_scene import UNITS_PER_TURN
+
     images = examples["images"]
     n_rows, n_columns = images.shape[:2]
     figure = Figure(figsize=(1.0 + 0.9 * n_columns, 1.05 * n_rows), layout="constrained")
