@@ -1,4 +1,4 @@
-"""The one evaluator that scores every method the same way (DESIGN.md section 4).
+"""The one evaluator that scores every method the same way (docs/design.md, the evaluation protocol).
 
 On one arm's test split, from every frame as the starting view (or a seeded subsample), the
 policy makes ``horizon`` moves; at every k = 0..T we record the accuracy of argmax(belief) and the
@@ -8,6 +8,7 @@ views and T apply to every method; a stopped episode keeps its frozen belief.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -88,10 +89,27 @@ def env_config_for(policy: Policy, config: EvalConfig) -> EnvConfig:
     )
 
 
+Observer = Callable[[int, ViewpointPlanningVecEnv, slice], None]
+"""``observer(k, env, rows)``: called after the reset (k = 0) and after every move k = 1..T of each
+batch, with the batch's environment and its rows among the starts (as SB3's
+``evaluate_policy(callback=...)``); it reads the env (``belief``, ``position``, ...) and must not
+step it."""
+
+
 @torch.no_grad()
-def evaluate(policy: Policy, tracks: TrackSet, config: EvalConfig = EvalConfig()) -> Evaluation:
-    """Run ``policy`` from every starting view of ``tracks`` and record accuracy and entropy per k."""
-    starts = start_frames(tracks, config)
+def evaluate(
+    policy: Policy,
+    tracks: TrackSet,
+    config: EvalConfig = EvalConfig(),
+    starts: torch.Tensor | None = None,
+    observer: Observer | None = None,
+) -> Evaluation:
+    """Run ``policy`` from every starting view of ``tracks`` and record accuracy and entropy per k.
+
+    ``starts`` (flat frame indices) replaces the protocol's starting views (:func:`start_frames`);
+    ``observer`` sees every step (the figures' example tracks and the data set summary use it).
+    """
+    starts = start_frames(tracks, config) if starts is None else starts
     env_config = env_config_for(policy, config)
     generator = torch.Generator().manual_seed(config.seed)
     correct = np.zeros((starts.numel(), config.horizon + 1), dtype=bool)
@@ -103,10 +121,14 @@ def evaluate(policy: Policy, tracks: TrackSet, config: EvalConfig = EvalConfig()
         rows = slice(begin, begin + batch.numel())
         correct[rows, 0] = (env.log_belief.argmax(-1) == env.label).numpy()
         entropies[rows, 0] = env.entropy.numpy()
+        if observer is not None:
+            observer(0, env, rows)
         for k in range(1, config.horizon + 1):
             actions = policy.act(obs, env, generator)
             step = env.step(actions, stop=policy.wants_stop(obs, env))
             obs = step.obs
             correct[rows, k] = (env.log_belief.argmax(-1) == env.label).numpy()
             entropies[rows, k] = env.entropy.numpy()
+            if observer is not None:
+                observer(k, env, rows)
     return Evaluation(correct=correct, entropy=entropies, start_frames=starts.numpy())

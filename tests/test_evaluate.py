@@ -76,3 +76,21 @@ def test_orderings_at_T(test_tracks):
     }
     assert final["single"] <= final["sequential"] < final["random"] < final["oracle"]
     assert final["random_discrete"] < final["oracle"]
+
+
+def test_observer_sees_every_step_and_given_starts(test_tracks):
+    starts = torch.tensor([0, 5, 17, 40])
+    seen: dict[int, list[np.ndarray]] = {}
+
+    def observe(k, env, rows):
+        seen.setdefault(k, []).append(env.log_belief.argmax(-1) == env.label)
+
+    config = EvalConfig(horizon=3, batch_size=3)
+    result = evaluate(RandomContinuous(), test_tracks, config, starts=starts, observer=observe)
+    np.testing.assert_array_equal(result.start_frames, starts.numpy())
+    assert sorted(seen) == [0, 1, 2, 3] and all(len(batches) == 2 for batches in seen.values())  # 2 batches
+    for k, batches in seen.items():
+        np.testing.assert_array_equal(torch.cat(batches).numpy(), result.correct[:, k])
+    # Observing changes nothing.
+    plain = evaluate(RandomContinuous(), test_tracks, config, starts=starts)
+    np.testing.assert_array_equal(plain.correct, result.correct)

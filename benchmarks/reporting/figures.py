@@ -33,7 +33,7 @@ from matplotlib.ticker import MaxNLocator
 
 import methods
 from aorbench.env import ViewpointPlanningVecEnv
-from aorbench.evaluate import EvalConfig, env_config_for
+from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import Policy
 from aorbench.tracks import TrackSet
 from benchmarks import catalog, studies
@@ -413,24 +413,24 @@ class TrackRollout:
 
 @torch.no_grad()
 def roll_tracks(policy: Policy, tracks: TrackSet, eval_config: EvalConfig) -> TrackRollout:
-    """Roll ``policy`` under the evaluation protocol from each track's first frame in time."""
+    """Roll ``policy`` under the evaluation protocol from each track's first frame in time (the one
+    evaluator, observing every step)."""
     first_in_time = np.array(
         [
             int(start + np.argmin(tracks.frame_id[start : start + length]))
             for start, length in zip(tracks.track_start.tolist(), tracks.track_length.tolist(), strict=True)
         ]
     )
-    env = ViewpointPlanningVecEnv(
-        tracks, env_config_for(policy, eval_config), num_envs=tracks.n_tracks, seed=eval_config.seed
-    )
-    generator = torch.Generator().manual_seed(eval_config.seed)
-    obs = env.reset(start_frames=torch.from_numpy(first_in_time))
-    beliefs, positions = [env.belief.numpy().copy()], [env.position.numpy().copy()]
-    for _ in range(eval_config.horizon):
-        step = env.step(policy.act(obs, env, generator), stop=policy.wants_stop(obs, env))
-        obs = step.obs
-        beliefs.append(env.belief.numpy().copy())
-        positions.append(env.position.numpy().copy())
+    beliefs: list[list[np.ndarray]] = [[] for _ in range(eval_config.horizon + 1)]
+    positions: list[list[np.ndarray]] = [[] for _ in range(eval_config.horizon + 1)]
+
+    def observe(k: int, env: ViewpointPlanningVecEnv, rows: slice) -> None:
+        beliefs[k].append(env.belief.numpy().copy())
+        positions[k].append(env.position.numpy().copy())
+
+    evaluate(policy, tracks, eval_config, starts=torch.from_numpy(first_in_time), observer=observe)
+    beliefs = [np.concatenate(per_k) for per_k in beliefs]
+    positions = [np.concatenate(per_k) for per_k in positions]
     return TrackRollout(
         tracks.arm, np.stack(beliefs), np.stack(positions), tracks.track_label.numpy(), np.asarray(tracks.track_id)
     )
