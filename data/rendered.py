@@ -22,7 +22,8 @@ Pipeline (:func:`build`):
 4. **beliefs**: a CNN (:mod:`data.cnn_classifier`) trained on train tracks, early-stopped on
    validation tracks; its softmax over every frame is the belief table.
 5. **manifest**: objects and skipped meshes, classifier curve, single-view accuracies, the test
-   confusion matrix, recognition with more views (:func:`recognition_summary`) and timings. Example
+   confusion matrix and timings (recognition with more views is the reporting side's
+   :func:`~benchmarks.reporting.dataset_summary.recognition_summary`). Example
    frames and a contact sheet are saved beside the data set (``examples.npz``,
    ``contact_sheet.png``; see :mod:`data.rendered_report`).
 """
@@ -50,7 +51,7 @@ from aorbench.config import config_to_dict
 from aorbench.dataset import ARMS, SPLITS, BeliefDataset
 from aorbench.errors import DataError
 from data.cnn_classifier import CNNConfig, train_cnn
-from data.rendered_report import EXAMPLES_FILE, contact_sheet_png, recognition_summary
+from data.rendered_report import EXAMPLES_FILE, contact_sheet_png
 from data.rendered_scene import (
     ARM_AXES,
     UNITS_PER_TURN,
@@ -463,8 +464,6 @@ def build(config: RenderedConfig, workers: int | None = None, progress: bool = T
         "render_cache": render_cache_folder(config).name,
         "render_cached_objects": cached_objects,
     }
-    dataset = BeliefDataset(frames, result.beliefs, manifest)
-    manifest["recognition"] = recognition_summary(dataset, seed=config.seed)
     manifest["seconds"] = {
         "render": rendered - started,
         "classifier": classified - rendered,

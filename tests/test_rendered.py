@@ -15,6 +15,7 @@ from aorbench.dataset import SPLITS
 from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
 from aorbench.errors import ConfigError, DataError
 from aorbench.tracks import TrackSet
+from benchmarks.reporting.dataset_summary import recognition_summary
 from data import rendered, rendered_report
 from data.cnn_classifier import CNNConfig, train_cnn
 from data.rendered import RenderedConfig, plan_tracks, render_cache_folder, render_images, select_meshes
@@ -209,8 +210,9 @@ def test_tiny_build_is_a_valid_dataset_that_loads_into_the_environment(tiny_buil
     assert set(manifest["single_view_accuracy"]) == set(SPLITS)
     assert np.array(manifest["test_confusion"]).sum() == (dataset.frames["split"] == "test").sum()
     assert len(manifest["classifier_curve"]) >= 1
+    summary = recognition_summary(dataset)
     for arm in ("left", "right"):
-        recognition = manifest["recognition"][arm]
+        recognition = summary[arm]
         assert len(recognition["curves"]["oracle"]) == 13
         assert recognition["oracle_12_moves"] >= recognition["single_view"] - 1e-9
         tracks = TrackSet.from_dataset(dataset, arm, "test")
