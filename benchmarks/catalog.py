@@ -5,13 +5,17 @@ join them as pseudo-methods: a ``Config`` (empty, or the baseline's own paramete
 ``default``, no budgets, and a ``train`` that returns the baseline at once. Studies, the grid and
 the report therefore treat "random" exactly like "td3_vtm".
 
-Workers import a method by the module path the driver resolved (:attr:`MethodEntry.module`), so a
-method registered at run time in the driver (a test, a user's script) also reaches worker
-processes and Ray workers.
+This is the one registry: everything else (studies, grid, figures, report) asks it, never
+:data:`methods.METHOD_MODULES` itself. Entries are built once: the baselines on first use, a
+method's entry once per (name, module path), so a method registered at run time (a line added to
+``METHOD_MODULES`` by a test or a user's script) is picked up, and looking a method up again costs
+nothing. Workers import a method by the module path the driver resolved
+(:attr:`MethodEntry.module`), so such a method also reaches worker processes and Ray workers.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
 import logging
 from collections.abc import Callable
@@ -123,6 +127,7 @@ def _baseline(
     )
 
 
+@functools.cache
 def _baselines() -> dict[str, MethodEntry]:
     import baselines
 
@@ -162,6 +167,7 @@ def _baselines() -> dict[str, MethodEntry]:
 BASELINE_NAMES = ("single_view", "random", "random_discrete", "sequential", "oracle")
 
 
+@functools.cache
 def _from_module(name: str, module_path: str) -> MethodEntry:
     try:
         module = importlib.import_module(module_path)
@@ -192,6 +198,11 @@ def _from_module(name: str, module_path: str) -> MethodEntry:
 def method_names() -> list[str]:
     """Baselines first (in their fixed order), then registered learning methods, sorted."""
     return [*BASELINE_NAMES, *sorted(name for name in methods.METHOD_MODULES if name not in BASELINE_NAMES)]
+
+
+def learning_method_names() -> list[str]:
+    """The registered learning methods (no baselines), sorted."""
+    return sorted(name for name in methods.METHOD_MODULES if name not in BASELINE_NAMES)
 
 
 def is_available(name: str) -> bool:

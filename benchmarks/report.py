@@ -35,7 +35,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import methods
 from aorbench.config import config_from_dict
 from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, DataError, cli_entry
@@ -287,7 +286,7 @@ def leaderboard_tables(stored: StoredResults) -> tuple[list[Table], list[str]]:
 
 def registered_entries() -> list[catalog.MethodEntry]:
     entries = []
-    for name in sorted(methods.METHOD_MODULES):
+    for name in catalog.learning_method_names():
         try:
             entries.append(catalog.get_entry(name))
         except AorError as error:

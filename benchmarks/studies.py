@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-import methods
 from aorbench.errors import ConfigError
 from benchmarks import catalog
 
@@ -302,7 +301,7 @@ def resolve(study: Study) -> tuple[ResolvedEntry, ...]:
         resolved.append(ResolvedEntry(entry.method, variant, entry.label, entry.group, method.cheats))
     if study.open_to_new_methods:
         named = methods_named_by_studies()
-        for name in sorted(set(methods.METHOD_MODULES) - named):
+        for name in sorted(set(catalog.learning_method_names()) - named):
             method = catalog.get_entry(name)
             resolved.append(ResolvedEntry(name, method.default_variant, name, "", method.cheats))
     return tuple(resolved)

@@ -22,17 +22,16 @@ A method module exposes:
   ``Config`` field where the paper is ambiguous, why the default was chosen (the report's
   "deviations and interpretations" section is built from these).
 
-Adding a method is one module plus one line in :data:`METHOD_MODULES`.
+Adding a method is one module plus one line in :data:`METHOD_MODULES`. This table is the
+registration, not a registry: :mod:`benchmarks.catalog` is the one place that looks methods up
+(and checks a module against this contract).
 """
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
-from types import ModuleType
 
 from aorbench.env import EnvConfig
-from aorbench.errors import ConfigError
 
 #: name -> module path. The one registration line of a new method goes here.
 METHOD_MODULES: dict[str, str] = {
@@ -52,13 +51,3 @@ class TrainingEnv:
     env: EnvConfig
     num_envs: int = 1
 
-
-def method_names() -> list[str]:
-    return sorted(METHOD_MODULES)
-
-
-def get_method(name: str) -> ModuleType:
-    """The module of method ``name``; a ConfigError lists the known ones."""
-    if name not in METHOD_MODULES:
-        raise ConfigError(f"unknown method {name!r} (choose from {', '.join(method_names()) or 'none registered'})")
-    return importlib.import_module(METHOD_MODULES[name])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import pytest
@@ -15,7 +16,8 @@ from aorbench.policy import load_policy, save_policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
 from baselines import RandomContinuous
-from methods import get_method, ppo_de
+from benchmarks import catalog
+from methods import ppo_de
 from methods.ppo_de import (
     PPODE,
     Config,
@@ -189,7 +191,7 @@ def test_env_must_match_the_config(small_synth):
 
 # Variants, policy, contract ------------------------------------------------------------------------
 def test_module_follows_the_method_contract():
-    module = get_method("ppo_de")
+    module = importlib.import_module(catalog.get_entry("ppo_de").module)
     assert module is ppo_de and module.DEFAULT_VARIANT == "full"
     assert set(module.PROFILE_BUDGETS) == {"smoke", "quick"}
     table2 = ("BL(sigma=0.1)", "BL(sigma=100)", "BL+SSDN", "BL+SSDN+ER(c=0.03)", "BL+SSDN+ER(c=0.3)", "full", "ILDDE")

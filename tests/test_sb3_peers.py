@@ -3,6 +3,7 @@ contract, evaluation, persistence, determinism, and the one-line error without t
 
 from __future__ import annotations
 
+import importlib
 import subprocess
 import sys
 
@@ -17,7 +18,8 @@ from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import load_policy, save_policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from methods import get_method, sb3_peers
+from benchmarks import catalog
+from methods import sb3_peers
 from methods.sb3_peers import Config, StableBaselinesPolicy
 
 #: Off-policy runs small enough for unit tests: gradient steps from the 33rd transition on.
@@ -44,7 +46,7 @@ def peer_config(variant: str, overrides: dict) -> Config:
 
 def train_peer(tracks: TrackSet, variant: str, overrides: dict, seed: int = 0):
     """Train through the method contract, as the harness does; the policy and its record."""
-    module = get_method("sb3")
+    module = importlib.import_module(catalog.get_entry("sb3").module)
     config = peer_config(variant, overrides)
     spec = module.training_env(config)
     env = ViewpointPlanningVecEnv(tracks, spec.env, num_envs=spec.num_envs, seed=seed)

@@ -31,7 +31,6 @@ import torch
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-import methods
 from aorbench.env import ViewpointPlanningVecEnv
 from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import Policy
@@ -159,7 +158,7 @@ def study_entries(study: Study) -> tuple[ResolvedEntry, ...]:
             ResolvedEntry(entry.method, resolve_variant(entry.method, entry.variant), label, entry.group, cheats)
         )
     if study.open_to_new_methods:
-        for name in sorted(set(methods.METHOD_MODULES) - studies.methods_named_by_studies()):
+        for name in sorted(set(catalog.learning_method_names()) - studies.methods_named_by_studies()):
             resolved.append(ResolvedEntry(name, resolve_variant(name, None), name, "", method_cheats(name)))
     return tuple(resolved)
 
