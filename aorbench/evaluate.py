@@ -20,6 +20,18 @@ from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
 from aorbench.policy import Policy
 from aorbench.tracks import TrackSet
 
+BOUNDARY_INTERPRETATION = (
+    "Unstated by TD3-VTM and PPO-DE. The common protocol takes the nearest available pose for a target beyond the "
+    "track (E-TRPO IV-D), and the methods train under the same rule; boundary='wrap' is the original code's rule "
+    "(a target wraps around the track's range). It matters on synth: a policy that sees only the belief cannot know "
+    "where on the track it is, and under nearest-pose every constant move runs into the track's end (k = 12 on "
+    "synth's left arm: constant moves of 64-512 units 0.50-0.63, random 0.68), so learned policies trail random "
+    "there; under wrap constant moves of 128-400 units score 0.79 against random's 0.74."
+)
+"""Why :attr:`EvalConfig.boundary` is ``clip``: written once, here beside the protocol; the report's
+protocol row and the ``INTERPRETATIONS["boundary"]`` of the methods that train under the protocol's
+rule cite it."""
+
 
 @dataclass(frozen=True)
 class EvalConfig:

@@ -56,6 +56,9 @@ class MethodEntry:
     baseline: bool = False
     cheats: bool = False
     """Marked everywhere it is shown (the oracle peeks at the true label)."""
+    report_words: dict[str, str] = field(default_factory=dict)
+    """What the report says about the method (its module's ``REPORT_WORDS``): captions of its
+    hyper-parameter and variant tables, keys ``hyperparameters`` and ``variants``."""
 
     def check_variant(self, variant: str) -> None:
         if variant not in self.variants:
@@ -192,6 +195,7 @@ def _from_module(name: str, module_path: str) -> MethodEntry:
         paper=module.PAPER,
         interpretations=dict(getattr(module, "INTERPRETATIONS", {})),
         training_budget=getattr(module, "training_budget", None),
+        report_words=dict(getattr(module, "REPORT_WORDS", {})),
     )
 
 

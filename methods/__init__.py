@@ -20,7 +20,12 @@ A method module exposes:
   base class saves and restores the weights);
 - ``PAPER``: the paper's short citation, and ``INTERPRETATIONS: dict[str, str]``: for every
   ``Config`` field where the paper is ambiguous, why the default was chosen (the report's
-  "deviations and interpretations" section is built from these).
+  "deviations and interpretations" section is built from these). An interpretation every method
+  shares is written once beside what it interprets (the boundary rule:
+  :data:`aorbench.evaluate.BOUNDARY_INTERPRETATION`) and cited;
+- optional ``REPORT_WORDS: dict[str, str]``: what the report says about the method, the captions
+  of its hyper-parameter table (``"hyperparameters"``) and of its variants table (``"variants"``;
+  PPO-DE's names its Table 2 components there). Generic code never special-cases a method.
 
 Adding a method is one module plus one line in :data:`METHOD_MODULES`. This table is the
 registration, not a registry: :mod:`benchmarks.catalog` is the one place that looks methods up

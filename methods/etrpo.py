@@ -48,6 +48,7 @@ from aorbench.record import TrainingRecord
 from methods import TrainingEnv
 
 PAPER = "Liu et al. 2018, Extreme Trust Region Policy Optimization for Active Object Recognition (IEEE TNNLS)"
+REPORT_WORDS = {"hyperparameters": "E-TRPO hyper-parameters (replicates E-TRPO Table I, parameter setting)"}
 
 
 @dataclass(frozen=True)

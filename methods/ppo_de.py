@@ -38,6 +38,7 @@ import torch
 from torch import nn
 
 from aorbench.env import EnvConfig
+from aorbench.evaluate import BOUNDARY_INTERPRETATION
 from aorbench.nn import Scale, adam, mixed_forward, mlp
 from aorbench.policy import Policy, register_policy
 from aorbench.record import TrainingRecord
@@ -47,6 +48,17 @@ from methods import TrainingEnv
 PAPER = "Continuous Viewpoint Planning in Conjunction with Dynamic Exploration for Active Object Recognition (PPO-DE)"
 
 #: Iterations per unit of the stage time t at the paper's L = 4200 (t in hundreds of iterations).
+COMPONENTS = (
+    ("BL", "Baseline PPO framework with a fixed exploration scheme (the standard deviation sigma is a constant)"),
+    ("SSDN", "Separate standard deviation network"),
+    ("ER", "Entropy regularization (with a fixed coefficient)"),
+    ("AERC", "Adaptive entropy regularization coefficient"),
+)
+"""PPO-DE Table 2: the abbreviations of the dynamic exploration components (the variant names)."""
+REPORT_WORDS = {
+    "hyperparameters": "PPO-DE hyper-parameters (the values of PPO-DE section 5.1)",
+    "variants": "PPO-DE variants (replicates PPO-DE Table 2: " + "; ".join(f"{a} = {m}" for a, m in COMPONENTS) + ")",
+}
 PAPER_STAGE_UNIT = 100.0
 PAPER_ITERATIONS = 4200
 
@@ -200,13 +212,7 @@ PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
 }
 
 INTERPRETATIONS: dict[str, str] = {
-    "boundary": (
-        "Unstated. The common protocol (E-TRPO IV-D, DESIGN.md) takes the nearest available pose, so training does "
-        "too; boundary='wrap' is the original code's rule. It matters on synth: a policy that sees only the belief "
-        "cannot know where on the track it is, and under nearest-pose every constant move runs into the track's end "
-        "(k = 12 on synth's left arm: constant moves of 64-512 units 0.50-0.63, random 0.68), so learned policies "
-        "trail random there; under wrap constant moves of 128-400 units score 0.79 against random's 0.74."
-    ),
+    "boundary": BOUNDARY_INTERPRETATION,
     "stage_time_unit": (
         "The unit of the training time t in eq. 8 is not stated. Counted in single iterations, "
         "sigma_L(t) = 106 - floor(max(t - 3, 0) / 3) * 14 is negative from t = 27 on, so the schedule "

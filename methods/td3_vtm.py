@@ -35,6 +35,7 @@ import torch
 from torch import nn
 
 from aorbench.env import EnvConfig
+from aorbench.evaluate import BOUNDARY_INTERPRETATION
 from aorbench.nn import adam, mixed_forward, mlp, soft_update
 from aorbench.policy import Policy, register_policy
 from aorbench.record import TrainingRecord
@@ -45,6 +46,7 @@ PAPER = (
     "Sun et al. 2023, Viewpoint planning with transition management for active object recognition "
     "(Front. Neurorobot. 17:1093132)"
 )
+REPORT_WORDS = {"hyperparameters": "TD3-VTM hyper-parameters (the values of TD3-VTM section 4.2)"}
 
 
 @dataclass(frozen=True)
@@ -181,13 +183,7 @@ PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
 
 
 INTERPRETATIONS: dict[str, str] = {
-    "boundary": (
-        "Unstated. The common protocol (E-TRPO IV-D, DESIGN.md) takes the nearest available pose, so training does "
-        "too; boundary='wrap' is the original code's rule. It matters on synth: a policy that sees only the belief "
-        "cannot know where on the track it is, and under nearest-pose every constant move runs into the track's end "
-        "(k = 12 on synth's left arm: constant moves of 64-512 units 0.50-0.63, random 0.68), so learned policies "
-        "trail random there; under wrap constant moves of 128-400 units score 0.79 against random's 0.74."
-    ),
+    "boundary": BOUNDARY_INTERPRETATION,
     "total_steps": (
         "The paper gives no number of training steps. Algorithm 1's T counts moves, one update each. On "
         "the default synth data set (left arm, seed 0, the paper's networks) test accuracy at k = T "

@@ -32,7 +32,7 @@ from typing import Any
 import pandas as pd
 
 from aorbench.errors import AorError
-from aorbench.evaluate import EvalConfig
+from aorbench.evaluate import BOUNDARY_INTERPRETATION, EvalConfig
 from benchmarks.catalog import MethodEntry
 from benchmarks.reporting import stats
 from benchmarks.reporting.claims import NON_INFERIORITY_MARGIN, ClaimResult
@@ -402,20 +402,6 @@ def field_docs(cls: type) -> dict[str, str]:
     return docs
 
 
-HYPERPARAMETER_CAPTIONS = {
-    "etrpo": "E-TRPO hyper-parameters (replicates E-TRPO Table I, parameter setting)",
-    "ppo_de": "PPO-DE hyper-parameters (the values of PPO-DE section 5.1)",
-    "td3_vtm": "TD3-VTM hyper-parameters (the values of TD3-VTM section 4.2)",
-}
-PPO_COMPONENTS = (
-    ("BL", "Baseline PPO framework with a fixed exploration scheme (the standard deviation sigma is a constant)"),
-    ("SSDN", "Separate standard deviation network"),
-    ("ER", "Entropy regularization (with a fixed coefficient)"),
-    ("AERC", "Adaptive entropy regularization coefficient"),
-)
-"""PPO-DE Table 2: the abbreviations of the dynamic exploration components."""
-
-
 def hyperparameter_table(entry: MethodEntry) -> Table:
     """Every field of a method's config: its default (the paper's value) and its meaning."""
     docs = field_docs(entry.config_cls)
@@ -428,7 +414,7 @@ def hyperparameter_table(entry: MethodEntry) -> Table:
         }
         for field in dataclasses.fields(default)
     ]
-    caption = HYPERPARAMETER_CAPTIONS.get(entry.name, f"{entry.name} hyper-parameters ({entry.paper})")
+    caption = entry.report_words.get("hyperparameters", f"{entry.name} hyper-parameters ({entry.paper})")
     return Table(f"hyperparameters_{entry.name}", caption, _frame(rows, ["parameter", "value", "meaning"]))
 
 
@@ -442,11 +428,7 @@ def variants_table(entry: MethodEntry) -> Table:
         }
         for name, overrides in entry.variants.items()
     ]
-    caption = f"{entry.name} variants (ablations are variants of one module)"
-    if entry.name == "ppo_de":
-        caption = (
-            "PPO-DE variants (replicates PPO-DE Table 2: " + "; ".join(f"{a} = {m}" for a, m in PPO_COMPONENTS) + ")"
-        )
+    caption = entry.report_words.get("variants", f"{entry.name} variants (ablations are variants of one module)")
     return Table(f"variants_{entry.name}", caption, _frame(rows, ["variant", "overrides"]))
 
 
@@ -463,12 +445,7 @@ PROTOCOL_INTERPRETATIONS: tuple[tuple[str, str, str], ...] = (
         "TD3-VTM trains with a 0.99 stop; every method is scored with T moves and no early stop, so accuracy after k "
         "moves compares like with like.",
     ),
-    (
-        "EvalConfig.boundary",
-        value_text(_EVAL.boundary),
-        "A target beyond the track takes the nearest available pose (E-TRPO IV-D); the original DQL code wraps "
-        "(EnvConfig.boundary = wrap).",
-    ),
+    ("EvalConfig.boundary", value_text(_EVAL.boundary), BOUNDARY_INTERPRETATION),
     (
         "EvalConfig.max_starts",
         "profile",
