@@ -51,6 +51,7 @@ from aorbench.config import config_to_dict
 from aorbench.dataset import ARMS, SPLITS, BeliefDataset
 from aorbench.errors import DataError
 from data.cnn_classifier import CNNConfig, train_cnn
+from data.layout import check_track_layout
 from data.rendered_report import EXAMPLES_FILE, contact_sheet_png
 from data.rendered_scene import (
     ARM_AXES,
@@ -165,14 +166,9 @@ class RenderedConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.n_objects < 2:
-            raise ValueError(f"n_objects must be >= 2, got {self.n_objects}")
-        if min(self.tracks_train, self.tracks_val, self.tracks_test) < 1:
-            raise ValueError("every split needs at least one track per object and arm")
-        if self.frames_per_track < 2 or self.frames_per_track_std < 0:
-            raise ValueError("frames_per_track must be >= 2 and frames_per_track_std >= 0")
-        if not 0.0 < self.sweep_degrees <= 360.0 or not 0.0 <= self.sweep_jitter_degrees < self.sweep_degrees:
-            raise ValueError("sweep_degrees must lie in (0, 360] and sweep_jitter_degrees in [0, sweep_degrees)")
+        check_track_layout(self)
+        if not 0.0 <= self.sweep_jitter_degrees < self.sweep_degrees:
+            raise ValueError("sweep_jitter_degrees must lie in [0, sweep_degrees)")
         multiple = 16 * self.classifier.input_pool
         if self.image_size < multiple or self.image_size % multiple:
             raise ValueError(f"image_size must be a positive multiple of 16 x classifier.input_pool = {multiple}")

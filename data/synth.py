@@ -28,6 +28,7 @@ import pandas as pd
 
 from aorbench.dataset import ARMS, BeliefDataset
 from data.classifier import ClassifierConfig, train_classifier
+from data.layout import check_track_layout
 
 UNITS_PER_TURN = 4096
 
@@ -65,16 +66,9 @@ class SynthConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.n_objects < 2:
-            raise ValueError(f"n_objects must be >= 2, got {self.n_objects}")
-        if min(self.tracks_train, self.tracks_val, self.tracks_test) < 1:
-            raise ValueError("every split needs at least one track per object and arm")
-        if self.frames_per_track < 2:
-            raise ValueError(f"frames_per_track must be >= 2, got {self.frames_per_track}")
+        check_track_layout(self)
         if not 0.0 <= self.ambiguity < 1.0:
             raise ValueError(f"ambiguity must lie in [0, 1), got {self.ambiguity}")
-        if not 0.0 < self.sweep_degrees <= 360.0:
-            raise ValueError(f"sweep_degrees must lie in (0, 360], got {self.sweep_degrees}")
         if self.correlation_degrees <= 0 or self.feature_dim < 1 or self.group_size < 1:
             raise ValueError("correlation_degrees, feature_dim and group_size must be positive")
         if min(self.track_noise, self.frame_noise, self.speed_variation) < 0 or self.object_strength <= 0:

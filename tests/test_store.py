@@ -129,3 +129,15 @@ def test_unknown_arm_or_split_on_selection():
         dataset.rows("left", "dev")
     with pytest.raises(DataError, match="no frames for arm=right"):
         dataset.rows("right", "test")
+
+
+@pytest.mark.parametrize(
+    "bad", [{"n_objects": 1}, {"tracks_val": 0}, {"frames_per_track": 1}, {"frames_per_track_std": -1.0}, {"sweep_degrees": 0.0}]
+)
+def test_generated_sources_share_the_track_layout_checks(bad):
+    from data.rendered import RenderedConfig
+    from data.synth import SynthConfig
+
+    for config_cls in (SynthConfig, RenderedConfig):
+        with pytest.raises(ValueError):
+            config_cls(**bad)
