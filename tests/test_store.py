@@ -132,7 +132,8 @@ def test_unknown_arm_or_split_on_selection():
 
 
 @pytest.mark.parametrize(
-    "bad", [{"n_objects": 1}, {"tracks_val": 0}, {"frames_per_track": 1}, {"frames_per_track_std": -1.0}, {"sweep_degrees": 0.0}]
+    "bad",
+    [{"n_objects": 1}, {"tracks_val": 0}, {"frames_per_track": 1}, {"frames_per_track_std": -1}, {"sweep_degrees": 0}],
 )
 def test_generated_sources_share_the_track_layout_checks(bad):
     from data.rendered import RenderedConfig
