@@ -1,6 +1,10 @@
-"""Shared fixtures: an isolated data cache, tiny hand-made data sets, a small synth build."""
+"""Shared fixtures: an isolated data cache, tiny hand-made data sets, a small synth build, and the
+methods' learning check (:func:`train_and_score`)."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -8,6 +12,10 @@ import pytest
 import torch
 
 from aorbench.dataset import BeliefDataset
+from aorbench.env import ViewpointPlanningVecEnv
+from aorbench.evaluate import EvalConfig, evaluate
+from aorbench.policy import Policy
+from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
 
 
@@ -78,3 +86,38 @@ def small_synth():
     from data.registry import load_dataset
 
     return load_dataset("synth", **SMALL_SYNTH)
+
+
+@dataclass
+class LearningCheck:
+    """What :func:`train_and_score` measured: accuracy at k = T of the trained policy and of a baseline."""
+
+    policy: Policy
+    record: TrainingRecord
+    env: ViewpointPlanningVecEnv
+    """The training environment (after training)."""
+    learned: float
+    baseline: float
+
+
+def train_and_score(
+    module: Any,
+    config: Any,
+    train_tracks: TrackSet,
+    test_tracks: TrackSet,
+    protocol: EvalConfig,
+    baseline: Policy | None = None,
+    seed: int = 0,
+) -> LearningCheck:
+    """The learning check of a method: train ``module`` (a method module) with ``config`` on
+    ``train_tracks`` through the method contract, as the harness does, then score the policy and
+    ``baseline`` (random continuous moves by default) at k = T on ``test_tracks`` under ``protocol``."""
+    from baselines import RandomContinuous
+
+    setup = module.training_env(config)
+    env = ViewpointPlanningVecEnv(train_tracks, setup.env, num_envs=setup.num_envs, seed=seed)
+    record = TrainingRecord()
+    policy = module.train(env, config, seed, record)
+    learned = evaluate(policy, test_tracks, protocol).table["accuracy"].iloc[-1]
+    reference = evaluate(baseline or RandomContinuous(), test_tracks, protocol).table["accuracy"].iloc[-1]
+    return LearningCheck(policy, record, env, float(learned), float(reference))

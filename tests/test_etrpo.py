@@ -25,8 +25,8 @@ from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import load_policy, save_policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from baselines import RandomContinuous
 from methods import etrpo
+from tests.conftest import train_and_score
 
 SIGMA = 0.1
 
@@ -269,15 +269,10 @@ def test_variants_and_budgets_resolve_to_valid_configs():
 def test_short_training_on_synth_beats_the_random_baseline(small_synth):
     """A real learning check at CI size (~10 s): the paper's settings, 2,000 sequences of T = 5 moves."""
     config = replace_checked(etrpo.Config(), {"horizon": 5, "passes": 10, "sequences_per_pass": 200})
-    setup = etrpo.training_env(config)
-    env = ViewpointPlanningVecEnv(TrackSet.from_dataset(small_synth, "left", "train"), setup.env, 1, seed=0)
-    record = TrainingRecord()
-    policy = etrpo.train(env, config, 0, record)
-    initial = initial_policy(env, config, torch.Generator().manual_seed(0))
-    test_tracks = TrackSet.from_dataset(small_synth, "left", "test")
+    train_tracks, test_tracks = (TrackSet.from_dataset(small_synth, "left", split) for split in ("train", "test"))
     protocol = EvalConfig(horizon=5)
-    learned = evaluate(policy, test_tracks, protocol).table.accuracy.iloc[-1]
+    check = train_and_score(etrpo, config, train_tracks, test_tracks, protocol)
+    initial = initial_policy(check.env, config, torch.Generator().manual_seed(0))
     untrained = evaluate(initial, test_tracks, protocol).table.accuracy.iloc[-1]
-    random = evaluate(RandomContinuous(), test_tracks, protocol).table.accuracy.iloc[-1]
-    assert learned > max(random, untrained) + 0.02, (learned, random, untrained)
-    assert record.rows[-1]["average_reward"] > record.rows[0]["average_reward"]  # fig. 2: the reward rises
+    assert check.learned > max(check.baseline, untrained) + 0.02, (check.learned, check.baseline, untrained)
+    assert check.record.rows[-1]["average_reward"] > check.record.rows[0]["average_reward"]  # fig. 2: the reward rises

@@ -15,7 +15,6 @@ from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import load_policy, save_policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from baselines import RandomContinuous
 from benchmarks import catalog
 from methods import ppo_de
 from methods.ppo_de import (
@@ -29,6 +28,7 @@ from methods.ppo_de import (
     policy_loss,
     stage_bounds,
 )
+from tests.conftest import train_and_score
 
 #: A run small enough for unit tests: 16 trajectories, 64 hidden units.
 TINY = {"num_trajectories": 16, "hidden_size": 64, "minibatch_size": 32}
@@ -260,13 +260,8 @@ def test_a_ci_sized_run_beats_the_random_baseline():
     train_tracks, test_tracks = (TrackSet.from_dataset(dataset, "left", split) for split in ("train", "test"))
     overrides = {**ppo_de.VARIANTS["full"], "iterations": 150, "policy_lr": 1e-3, "boundary": "wrap"}
     config = replace_checked(Config(), overrides)
-    spec = ppo_de.training_env(config)
-    env = ViewpointPlanningVecEnv(train_tracks, spec.env, spec.num_envs, seed=0)
-    record = TrainingRecord()
-    policy = ppo_de.train(env, config, 0, record)
     protocol = EvalConfig(horizon=12, boundary="wrap", seed=0)
-    learned = evaluate(policy, test_tracks, protocol).table["accuracy"].iloc[-1]
-    random = evaluate(RandomContinuous(), test_tracks, protocol).table["accuracy"].iloc[-1]
-    assert learned > random + 0.02, (learned, random)
-    rewards = record.frame()["episode_reward"]
+    check = train_and_score(ppo_de, config, train_tracks, test_tracks, protocol)
+    assert check.learned > check.baseline + 0.02, (check.learned, check.baseline)
+    rewards = check.record.frame()["episode_reward"]
     assert rewards.tail(20).mean() > rewards.head(20).mean()

@@ -14,8 +14,8 @@ from aorbench.errors import ConfigError
 from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from baselines import RandomContinuous
 from methods import etrpo, reps
+from tests.conftest import train_and_score
 
 ADVANTAGES = torch.tensor([1.5, -0.5, 0.25, -2.0, 0.75, 0.0, -1.0, 2.0, -0.25, 0.5], dtype=torch.float64)
 
@@ -145,15 +145,10 @@ def test_short_training_on_synth_beats_the_random_baseline(small_synth):
     a poor move: REPS is not reliable at this size; seed 0 is the check.
     """
     config = replace_checked(reps.Config(), {"horizon": 5, "passes": 20, "sequences_per_pass": 200})
-    setup = reps.training_env(config)
-    env = ViewpointPlanningVecEnv(TrackSet.from_dataset(small_synth, "left", "train"), setup.env, 1, seed=0)
-    record = TrainingRecord()
-    policy = reps.train(env, config, 0, record)
-    initial = initial_policy(env, config, torch.Generator().manual_seed(0))
-    test_tracks = TrackSet.from_dataset(small_synth, "left", "test")
+    train_tracks, test_tracks = (TrackSet.from_dataset(small_synth, "left", split) for split in ("train", "test"))
     protocol = EvalConfig(horizon=5)
-    learned = evaluate(policy, test_tracks, protocol).table.accuracy.iloc[-1]
+    check = train_and_score(reps, config, train_tracks, test_tracks, protocol)
+    initial = initial_policy(check.env, config, torch.Generator().manual_seed(0))
     untrained = evaluate(initial, test_tracks, protocol).table.accuracy.iloc[-1]
-    random = evaluate(RandomContinuous(), test_tracks, protocol).table.accuracy.iloc[-1]
-    assert learned > max(random, untrained) + 0.02, (learned, random, untrained)
-    assert record.rows[-1]["average_reward"] > record.rows[0]["average_reward"]
+    assert check.learned > max(check.baseline, untrained) + 0.02, (check.learned, check.baseline, untrained)
+    assert check.record.rows[-1]["average_reward"] > check.record.rows[0]["average_reward"]

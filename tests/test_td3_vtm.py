@@ -19,6 +19,7 @@ from aorbench.replay import ReplaySample
 from aorbench.tracks import TrackSet
 from methods import td3_vtm
 from methods.td3_vtm import TD3VTM, Config, corrected_td_target, td_error
+from tests.conftest import train_and_score
 
 TINY = {"hidden_sizes": (8,), "batch_size": 16, "learning_starts": 32, "log_every": 50}
 
@@ -340,20 +341,14 @@ def test_a_ci_sized_run_beats_the_random_baseline_on_synth():
     Measured: 0.77-0.78 at 4,000-6,000 moves (seeds 0, 1, 3), random 0.73; the actor's moves
     settle on one large step (|mean| 340-450 units).
     """
-    from baselines import RandomContinuous
     from data.registry import load_dataset
 
     dataset = load_dataset("synth")
     train_tracks = TrackSet.from_dataset(dataset, "left", "train")
     test_tracks = TrackSet.from_dataset(dataset, "left", "test")
     config = replace_checked(Config(), {"boundary": "wrap", "total_steps": 5000, "log_every": 1000})
-    setup = td3_vtm.training_env(config)
-    env = ViewpointPlanningVecEnv(train_tracks, setup.env, num_envs=setup.num_envs, seed=0)
-    record = TrainingRecord()
-    policy = td3_vtm.train(env, config, 0, record)
     protocol = EvalConfig(boundary="wrap", max_starts=4000, seed=0)
-    learned = evaluate(policy, test_tracks, protocol).table["accuracy"].iloc[-1]
-    random = evaluate(RandomContinuous(), test_tracks, protocol).table["accuracy"].iloc[-1]
-    assert learned > random + 0.01, (learned, random)
-    rewards = [row["episode_reward"] for row in record.rows]
+    check = train_and_score(td3_vtm, config, train_tracks, test_tracks, protocol)
+    assert check.learned > check.baseline + 0.01, (check.learned, check.baseline)
+    rewards = [row["episode_reward"] for row in check.record.rows]
     assert rewards[-1] > rewards[0], rewards
