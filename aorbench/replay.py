@@ -170,7 +170,24 @@ class _Storage:
         return {name: tensor[indices] for name, tensor in self.tensors.items()}
 
 
-class PrioritizedReplay:
+class _Replay:
+    """What every replay buffer shares: its :class:`_Storage`, ``len`` (rows stored), ``capacity``,
+    and :meth:`extend`, which stores a batch of rows and returns their indices."""
+
+    storage: _Storage
+
+    def __len__(self) -> int:
+        return self.storage.size
+
+    @property
+    def capacity(self) -> int:
+        return self.storage.capacity
+
+    def extend(self, rows: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        return self.storage.write(rows)
+
+
+class PrioritizedReplay(_Replay):
     """Proportional prioritized replay: TD3-VTM sec. 3.4 (eq. 7, 8, 11), after Schaul et al. 2016.
 
     - sampling: P(i) = p_i^lambda / sum_l p_l^lambda (eq. 7), i.i.d. from a :class:`SumTree`
@@ -208,16 +225,9 @@ class PrioritizedReplay:
         self.beta = beta
         self.max_priority = 1.0  # p_max, before the exponent
 
-    def __len__(self) -> int:
-        return self.storage.size
-
-    @property
-    def capacity(self) -> int:
-        return self.storage.capacity
-
     def extend(self, rows: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """Store a batch of transitions with the maximal priority; returns their indices."""
-        indices = self.storage.write(rows)
+        indices = super().extend(rows)
         leaf = self.max_priority**self.exponent
         self.tree.update(indices.numpy(), np.full(indices.shape[0], leaf))
         return indices
@@ -251,21 +261,11 @@ class PrioritizedReplay:
         self.tree.update(indices.numpy(), priorities**self.exponent)
 
 
-class UniformReplay:
+class UniformReplay(_Replay):
     """Uniform experience replay (Lin 1992): every stored transition equally likely, rho = 1."""
 
     def __init__(self, capacity: int, spec: TensorSpec, *, device: torch.device | str = "cpu") -> None:
         self.storage = _Storage(capacity, spec, device)
-
-    def __len__(self) -> int:
-        return self.storage.size
-
-    @property
-    def capacity(self) -> int:
-        return self.storage.capacity
-
-    def extend(self, rows: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        return self.storage.write(rows)
 
     def sample(self, n: int, generator: torch.Generator) -> ReplaySample:
         if len(self) == 0:
@@ -274,7 +274,7 @@ class UniformReplay:
         return ReplaySample(indices, self.storage.read(indices), torch.ones(n))
 
 
-class SingleUseReplay:
+class SingleUseReplay(_Replay):
     """No reuse: each stored transition is handed out in exactly one minibatch, then discarded.
 
     A FIFO queue of capacity ``capacity``: :meth:`sample` returns the ``n`` oldest unused
@@ -286,13 +286,6 @@ class SingleUseReplay:
         self.storage = _Storage(capacity, spec, device)
         self.head = 0  # oldest unused row
 
-    def __len__(self) -> int:
-        return self.storage.size
-
-    @property
-    def capacity(self) -> int:
-        return self.storage.capacity
-
     def ready(self, n: int) -> bool:
         return len(self) >= n
 
@@ -303,7 +296,7 @@ class SingleUseReplay:
                 f"single-use buffer of capacity {self.capacity} holds {len(self)} unused rows: "
                 f"adding {n} would discard unused transitions"
             )
-        return self.storage.write(rows)
+        return super().extend(rows)
 
     def sample(self, n: int, generator: torch.Generator | None = None) -> ReplaySample:
         """The ``n`` oldest unused transitions, removed from the buffer (``generator`` unused)."""
