@@ -1,6 +1,6 @@
 """aorbench: the shared problem code of the viewpoint-planning replication suite.
 
-- :mod:`aorbench.env`: the vectorised environment (DESIGN.md section 1);
+- :mod:`aorbench.env`: the vectorised environment (docs/design.md section 1);
 - :mod:`aorbench.tracks`: one arm/split of a data set as tensors;
 - :mod:`aorbench.evaluate`: the one evaluator (section 4);
 - :mod:`aorbench.policy`: the policy interface and policy files;

@@ -1,4 +1,4 @@
-"""The viewpoint-planning problem as a vectorised torch environment (DESIGN.md section 1).
+"""The viewpoint-planning problem as a vectorised torch environment (docs/design.md section 1).
 
 B episodes advance together. An episode is one track of one object: the agent starts at a frame,
 and each move ``a`` (joint units, 4096 per turn) takes it to the frame of the same track whose

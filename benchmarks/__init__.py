@@ -1,11 +1,16 @@
-"""The harness (DESIGN.md section 5): the grid of runs, profiles, studies, the results store,
-executors, and the command lines ``python -m benchmarks.replicate`` and
-``python -m benchmarks.ablation``.
+"""The harness (docs/design.md section 5, with a picture of its layers).
 
-- :mod:`benchmarks.results`: one verified folder per run, tidy tables of all runs;
+Shared definitions:
+
+- :mod:`benchmarks.catalog`: the one registry: learning methods and baselines behind one interface;
 - :mod:`benchmarks.profiles`: ``smoke`` / ``quick`` / ``paper`` (budgets, seeds, arms, starts);
-- :mod:`benchmarks.catalog`: learning methods and baselines behind one method interface;
-- :mod:`benchmarks.studies`: every figure of the papers as a named study of (method, variant);
-- :mod:`benchmarks.running.grid`: studies x profile x seeds x arms -> resolved, validated runs;
-- :mod:`benchmarks.running.executors`: train + evaluate one run (a worker), local pool or Ray.
+- :mod:`benchmarks.studies`: every figure of the papers as a named study of (method, variant).
+
+The results seam, :mod:`benchmarks.results`: the one module that writes and reads stored runs.
+
+The running wing (:mod:`benchmarks.running`: ``grid``, ``executors``) with its commands
+``python -m benchmarks.replicate`` and ``python -m benchmarks.ablation``; the reporting wing
+(:mod:`benchmarks.reporting`: ``stats``, ``claims``, ``tables``, ``figures``, ``dataset_summary``)
+with its commands ``python -m benchmarks.report`` and ``python -m benchmarks.compare``. The
+reporting wing never imports the running wing (an import-linter contract, ``tox -e lint``).
 """

@@ -34,7 +34,7 @@ class Profile:
         return dict(entry.profile_budgets.get(self.name, {}))
 
     def eval_config(self, seed: int) -> EvalConfig:
-        """The one evaluation protocol (DESIGN.md section 4), T = 12 moves, seeded by the run seed:
+        """The one evaluation protocol (docs/design.md section 4), T = 12 moves, seeded by the run seed:
         every method of seed s starts from the same views."""
         return EvalConfig(max_starts=self.max_starts, seed=seed)
 

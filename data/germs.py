@@ -1,7 +1,7 @@
 """``germs``: the real GERMS release, read from a folder the user names (never downloaded).
 
 The release folder ("VGG-Beliefs") holds six Python-2 pickles ``{train,val,test}-{left,right}.pickle``,
-each a tuple ``(x, p, y, t, obj2label)`` (see shared/GERMS.md): x the belief rows (frames x 136),
+each a tuple ``(x, p, y, t, obj2label)`` (the release's format): x the belief rows (frames x 136),
 p the joint position of each frame, y its object label, t its track id, obj2label a dict whose
 keys come back as ``bytes`` under Python 3. Track ids are made unique over the six files; frame
 numbers follow the order of the rows within a track.

@@ -1,6 +1,6 @@
 """``rendered``: real meshes turned by a simulated arm, imaged by pybullet, recognised by a CNN.
 
-The default data set of aorbench (DESIGN.md section 2, issue 3). GERMS-shaped: 136 objects; per
+The default data set of aorbench (docs/design.md section 2, issue 3). GERMS-shaped: 136 objects; per
 object and arm 3 train, 1 validation and 2 test tracks (GERMS: 816 train and 549 test tracks);
 each track turns the object through about 180 degrees in about 150 frames at an uneven speed,
 from a grasp of its own, with joint positions in GERMS units (4096 per turn).

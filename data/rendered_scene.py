@@ -28,7 +28,7 @@ import pybullet_data
 log = logging.getLogger(__name__)
 
 UNITS_PER_TURN = 4096
-"""GERMS joint units: a 12-bit encoder, 512 units = 45 degrees (GERMS.md)."""
+"""GERMS joint units: a 12-bit encoder, 512 units = 45 degrees (as the GERMS release)."""
 
 ARM_AXES = {"left": (1.0, 0.0, 0.0), "right": (0.0, 0.0, 1.0)}
 """Wrist axis of each arm: the left arm holds the object from the image's left and turns it about

@@ -2,7 +2,7 @@
 
 The comparison of all three papers (E-TRPO sec. V-C item 3, TD3-VTM and PPO-DE): a Q network
 136 -> 512 ReLU -> 512 ReLU -> 10 on the fused belief, one output per move +-{32 .. 512} joint units
-(+-pi/64 .. +-pi/4). The original's settings (``shared/GERMS.md``, from the authors' DeepQL code):
+(+-pi/64 .. +-pi/4). The original's settings (from the authors' DeepQL code):
 reward +10 (top-1 minus top-2 belief) if the prediction after the move is right and -10 if wrong;
 gamma 0.9; epsilon-greedy exploration annealed from 1 to 0.1 over 20,000 iterations, and 0.1 at
 test time; 5 moves per episode; minibatches of 128; SGD with momentum 0.9 and weight decay 5e-4;
@@ -39,7 +39,7 @@ PAPER = "Malmir et al. 2015, Deep Q-learning for Active Recognition of GERMS (BM
 
 @dataclass(frozen=True)
 class Config:
-    """DQL hyper-parameters; defaults are the original's (GERMS.md) unless marked Mnih et al. or unstated."""
+    """DQL hyper-parameters; defaults are the original code's unless marked Mnih et al. or unstated."""
 
     # Network and reward (original) -------------------------------------------------------------------
     hidden_sizes: tuple[int, ...] = (512, 512)

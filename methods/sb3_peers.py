@@ -16,7 +16,7 @@ hyper-parameters wherever SB3 has the same knob, and SB3's own defaults elsewher
   T = 12 moves per iteration, minibatch 128, 10 epochs, gamma 0.96, lambda 0.95, clip 0.2,
   bootstrapping at the horizon (PPO-DE sec. 5.1); SB3's state-independent log sigma;
 - ``dqn``: DQN on the 10 discrete moves with the original DQL network 136-512-512-10, gamma 0.9
-  and epsilon annealed from 1 to 0.1 over 20,000 moves (GERMS.md), Adam.
+  and epsilon annealed from 1 to 0.1 over 20,000 moves (the original DQL code), Adam.
 
 Stable-Baselines3 is the optional ``peers`` extra: it is imported only when a peer trains or a
 peer policy is built, so the rest of aorbench works without it, and asking for a peer without it

@@ -1,4 +1,4 @@
-"""The claims of DESIGN.md section 6, as data, and their evaluation on stored results.
+"""The claims of docs/design.md section 6, as data, and their evaluation on stored results.
 
 A :class:`Claim` is a sentence of one paper (with the figure it rests on) and the comparisons
 that test it. A :class:`Comparison` is a contrast of configuration means of one per-run

@@ -289,7 +289,7 @@ def claims_summary(results: Sequence[ClaimResult]) -> Table:
     columns = ["claim", "figure", "statement", "arm", "verdict", "comparisons holding", "missing runs"]
     return Table(
         "claims_summary",
-        "Claims of the papers (DESIGN.md section 6): one verdict per claim and arm",
+        "Claims of the papers (docs/design.md section 6): one verdict per claim and arm",
         _frame(rows, columns),
     )
 
@@ -520,7 +520,7 @@ def protocol_table(eval_configs: dict[str, dict[str, Any]]) -> Table:
         rows.append(row)
     return Table(
         "protocol",
-        "Evaluation protocol (DESIGN.md section 4), as stored with the runs",
+        "Evaluation protocol (docs/design.md section 4), as stored with the runs",
         _frame(rows, ["field", *eval_configs, "meaning"]),
     )
 
