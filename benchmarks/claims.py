@@ -1,14 +1,19 @@
-"""The claims of DESIGN.md section 6, as data, and their evaluation on stored results.
+"""The claims of the three papers, as data, and their evaluation on stored results.
 
 A :class:`Claim` is a sentence of one paper (with the figure it rests on) and the comparisons
 that test it. A :class:`Comparison` is a contrast of configuration means of one per-run
 :class:`Statistic` (e.g. TD3-VTM's mean accuracy over k = 1..T minus TRPO's) with a
 :class:`~benchmarks.stats.Direction`; :func:`evaluate_claims` gives, per claim and arm, each
-comparison's estimate, its bootstrap CI and a verdict by :data:`~benchmarks.stats.VERDICT_RULES`.
+comparison's estimate, its Welch t-interval, its Holm-adjusted p within the claim, P(improvement)
+over seeds and a verdict by :data:`~benchmarks.stats.VERDICT_RULES`; an inconclusive comparison
+also gets the minimum detectable effect and the seeds that would detect its observed effect.
 Accuracy claims are tested on two statistics: the mean accuracy over k = 1..T, which decides the
-verdict (the primary statistic), and the accuracy at k = T, shown beside it. A claim is
-evaluated on every arm the results hold; a comparison whose runs are missing is "not run" and
-names them.
+verdict (the primary statistic), and the accuracy at k = T, shown beside it; T is the claim's own
+horizon where its paper states one (E-TRPO: T = 10), else the last k every compared run evaluated.
+A claim is evaluated on every arm the results hold; a comparison whose runs are missing is "not
+run" and names them, one whose runs failed is "failed run". Every claim carries the fraction of
+its paper's training budget its runs had (:func:`budget_fractions`), and a claim with a
+:class:`Mechanism` that did not show at a budget under the paper's reads "budget too small".
 """
 
 from __future__ import annotations
@@ -16,14 +21,16 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
-from benchmarks import catalog
-from benchmarks.stats import Direction, Estimate, Verdict, combine, contrast, verdict
+from aorbench.config import config_from_dict, replace_checked
+from aorbench.errors import AorError
+from benchmarks import catalog, stats
+from benchmarks.stats import Direction, Estimate, Verdict, combine, contrast
 from benchmarks.studies import STUDIES, ResolvedEntry
 
 NON_INFERIORITY_MARGIN = 0.01
@@ -32,6 +39,9 @@ EXPLOSION_FACTOR = 10.0
 """sigma-bar "explodes" if it ends above this multiple of its first logged value."""
 INSIDE_BOUNDS_FRACTION = 0.8
 """sigma-bar is "kept inside its bounds" if at least this fraction of logged iterations are."""
+ETRPO_HORIZON = 10
+"""E-TRPO's maximum number of steps T (its sec. V-A: "we set the maximum step T for recognition as
+T = 10"): its claims are judged at k <= 10 even where the common protocol evaluates further."""
 
 
 def resolve_variant(method: str, variant: str | None) -> str:
@@ -207,6 +217,30 @@ class FractionInsideBounds(Statistic):
         return np.asarray(values), None
 
 
+@dataclass(frozen=True)
+class Mechanism:
+    """What must have happened in training for a claim to be testable at all: some seed of
+    ``group`` logged ``metric`` at or above the curve column ``bound`` at least once.
+
+    A claim whose mechanism did not show, in runs trained on less than the paper's budget, reads
+    "budget too small" instead of "fails" or "inconclusive": the runs could not have shown what the
+    paper measures. At the paper's budget the verdict stands, whatever the mechanism did.
+    """
+
+    group: Group
+    metric: str
+    bound: str
+    rule: str
+    """The rule in words, for the report."""
+
+    def shows(self, tables: ResultTables, arm: str) -> bool | None:
+        """True if some seed reached the bound, False if none did, None if the curves are not stored."""
+        curves, missing = _curve(tables, self.group.resolved(), arm, [self.metric, self.bound])
+        if missing:
+            return None
+        return any(bool((frame[self.metric] >= frame[self.bound]).any()) for frame in curves.values())
+
+
 ACCURACY_STATISTICS: tuple[Statistic, ...] = (Accuracy(1, None), Accuracy(None, None))
 """Mean accuracy over k = 1..T (primary: decides the verdict) and accuracy at k = T."""
 
@@ -263,6 +297,11 @@ class Claim:
     comparisons: tuple[Comparison, ...]
     statistics: tuple[Statistic, ...] = ACCURACY_STATISTICS
     """The first decides the verdict; the others are shown beside it."""
+    horizon: int | None = None
+    """T the claim is judged on where its paper states one (E-TRPO's T = 10); None: the last k
+    every compared run evaluated."""
+    mechanism: Mechanism | None = None
+    """What must show in training for the claim to be testable (None: nothing beyond the runs)."""
 
     @property
     def groups(self) -> tuple[Group, ...]:
@@ -317,6 +356,17 @@ SIGMA_EARLY = CurveLogRatio(SIGMA, at_fraction=0.2)
 SIGMA_END = CurveLogRatio(SIGMA, at_fraction=1.0)
 ETRPO_REWARD = STUDIES["etrpo-reward"].curve_metric
 """The E-TRPO curve column of the average reward per episode (E-TRPO fig. 2's study)."""
+SCHEDULE_SHOWS = Mechanism(
+    ADAPTIVE_C,
+    SIGMA,
+    SIGMA_BOUNDS[0],
+    "PPO-DE's entropy schedule (eq. 7-8) shows only once adaptive c's sigma-bar has reached the first stage's "
+    "lower bound sigma_L in at least one seed",
+)
+"""PPO-DE figs. 3, 7 and 8 are about the dynamic exploration of eq. 7-8: without sigma-bar ever
+entering the stage bounds (e.g. 60 of 4,200 iterations: sigma-bar stays near 0.7 under bounds of
+106-120), neither the schedule nor its ablations nor the constant-c sweep can show what the paper
+measures."""
 
 CLAIMS: tuple[Claim, ...] = (
     Claim(
@@ -360,6 +410,7 @@ CLAIMS: tuple[Claim, ...] = (
         "With c = 0, sigma-bar shrinks early in training",
         (one_group(_ppo_c("0"), Direction.LESS, 0.0, "sigma-bar(20%) / sigma-bar(0) of c = 0 < 1"),),
         statistics=(SIGMA_EARLY,),
+        mechanism=SCHEDULE_SHOWS,
     ),
     Claim(
         "ppo-fig3-small-c",
@@ -367,6 +418,7 @@ CLAIMS: tuple[Claim, ...] = (
         "A constant c <= 0.03 does not prevent the early shrinkage",
         (one_group(_ppo_c("0.03"), Direction.LESS, 0.0, "sigma-bar(20%) / sigma-bar(0) of c = 0.03 < 1"),),
         statistics=(SIGMA_EARLY,),
+        mechanism=SCHEDULE_SHOWS,
     ),
     Claim(
         "ppo-fig3-explode",
@@ -382,6 +434,7 @@ CLAIMS: tuple[Claim, ...] = (
             for c in ("0.04", "0.05", "0.1", "0.3", "0.5")
         ),
         statistics=(SIGMA_END,),
+        mechanism=SCHEDULE_SHOWS,
     ),
     Claim(
         "ppo-fig3-adaptive",
@@ -396,20 +449,29 @@ CLAIMS: tuple[Claim, ...] = (
             ),
         ),
         statistics=(FractionInsideBounds(SIGMA, *SIGMA_BOUNDS),),
+        mechanism=SCHEDULE_SHOWS,
     ),
     Claim(
         "ppo-fig7-full",
         "PPO-DE Fig. 7",
         "The full scheme beats every ablation",
         tuple(greater(PPO_DE, ablation) for ablation in PPO_ABLATIONS),
+        mechanism=SCHEDULE_SHOWS,
     ),
     Claim(
         "ppo-fig7-worst",
         "PPO-DE Fig. 7",
         "BL+SSDN+ER(c=0.3) is the worst ablation",
         tuple(greater(ablation, PPO_ER_03) for ablation in PPO_ABLATIONS[:-1]),
+        mechanism=SCHEDULE_SHOWS,
     ),
-    Claim("ppo-fig8", "PPO-DE Fig. 8", "Dynamic exploration beats ILDDE", (greater(PPO_DE, ILDDE),)),
+    Claim(
+        "ppo-fig8",
+        "PPO-DE Fig. 8",
+        "Dynamic exploration beats ILDDE",
+        (greater(PPO_DE, ILDDE),),
+        mechanism=SCHEDULE_SHOWS,
+    ),
     Claim(
         "ppo-fig9",
         "PPO-DE Fig. 9",
@@ -428,12 +490,14 @@ CLAIMS: tuple[Claim, ...] = (
         "E-TRPO Fig. 3",
         "E-TRPO is at least as good as DQL, REPS, DDPG, random and sequential",
         tuple(at_least(ETRPO, other) for other in (DQL, REPS, DDPG, RANDOM, SEQUENTIAL)),
+        horizon=ETRPO_HORIZON,
     ),
     Claim(
         "etrpo-fig3-sequential",
         "E-TRPO Fig. 3",
         "Sequential is the poorest strategy",
         tuple(greater(other, SEQUENTIAL) for other in (ETRPO, DQL, REPS, DDPG, RANDOM)),
+        horizon=ETRPO_HORIZON,
     ),
 )
 
@@ -488,7 +552,8 @@ class ComparisonResult:
     primary: bool
     """True for the statistic that decides the claim's verdict."""
     horizon: int | None
-    """T: the last k every compared run evaluated; None for statistics that do not use it or when not run."""
+    """T: the claim's horizon or the last k every compared run evaluated; None for statistics that
+    do not use it or when not run."""
     seeds: tuple[int, ...]
     """Seeds per group, in the order of ``comparison.terms``."""
     means: tuple[float, ...]
@@ -497,7 +562,24 @@ class ComparisonResult:
     """None if not run."""
     verdict: Verdict
     missing: tuple[str, ...]
-    """Why it is not run: missing runs or curve columns."""
+    """Why it is not run: missing runs or curve columns, or the runs that failed."""
+    stds: tuple[float, ...] = ()
+    """Standard deviation of the statistic over seeds, per group (empty if not run)."""
+    p_value: float = math.nan
+    """Two-sided p of Welch's test at the comparison's boundary (0, or -margin for A >= B)."""
+    adjusted_p: float = math.nan
+    """``p_value`` adjusted by Holm's method over the claim's comparisons of this statistic."""
+    family: int = 1
+    """Number of comparisons in that family (m of Holm's method)."""
+    probability: float = math.nan
+    """P(improvement): the probability that one seed of each configuration shows the claimed order."""
+    detectable: float = math.nan
+    """Inconclusive only: the smallest distance from the boundary that these seeds detect with 80%
+    power at the family's Bonferroni level alpha / m."""
+    seeds_needed: int | None = None
+    """Inconclusive only: seeds per configuration that would detect the observed effect with 80%
+    power at alpha / m (None: the observed effect is at the boundary, or it needs more than
+    :data:`~benchmarks.stats.MAX_SEEDS`)."""
 
 
 @dataclass(frozen=True)
@@ -508,6 +590,11 @@ class ClaimResult:
     arm: str
     verdict: Verdict
     comparisons: tuple[ComparisonResult, ...]
+    budget_fraction: float | None = None
+    """The smallest fraction of its paper's training budget any trained configuration of the claim
+    had (:func:`budget_fractions`); None if no trained configuration's budget is known."""
+    note: str = ""
+    """Why the verdict is "budget too small" or "failed run" (empty otherwise)."""
 
     @property
     def missing(self) -> tuple[str, ...]:
@@ -517,46 +604,123 @@ class ClaimResult:
         return tuple(seen)
 
 
+FailedRuns = Mapping[tuple[str, str, str], str]
+"""(method, variant, arm) -> the one-line error of a failed run of that configuration."""
+
+
 def _evaluate_comparison(
-    tables: ResultTables, comparison: Comparison, statistic: Statistic, primary: bool, arm: str
+    tables: ResultTables,
+    comparison: Comparison,
+    statistic: Statistic,
+    primary: bool,
+    arm: str,
+    horizon: int | None = None,
+    failed: FailedRuns | None = None,
 ) -> ComparisonResult:
+    """The estimate of one comparison (its verdict alone; :func:`_judge_family` adjusts it)."""
     stored = [tables.runs_of(group, arm) for group in comparison.groups]
     seeds = tuple(runs["seed"].nunique() for runs in stored)
+    failures = tuple(
+        f"{group.name} ({arm}) failed: {failed[(group.method, group.variant, arm)]}"
+        for group in comparison.groups
+        if failed and (group.method, group.variant, arm) in failed
+    )
     missing = tuple(
         f"{group.name} ({arm})" for group, runs in zip(comparison.groups, stored, strict=True) if runs.empty
     )
     not_run = (math.nan,) * len(stored)
     if missing:
+        state = Verdict.FAILED_RUN if failures else Verdict.NOT_RUN
         return ComparisonResult(
-            comparison, statistic.describe(), primary, None, seeds, not_run, None, Verdict.NOT_RUN, missing
+            comparison, statistic.describe(), primary, None, seeds, not_run, None, state, failures or missing
         )
     last_k = int(min(runs["k"].max() for runs in stored))
-    horizon = last_k if statistic.uses_horizon else None
+    if horizon is not None:
+        last_k = min(last_k, horizon)
+    used_horizon = last_k if statistic.uses_horizon else None
     computed = [statistic.per_seed(tables, group, arm, last_k) for group in comparison.groups]
     reasons = tuple(reason for _, reason in computed if reason)
     if reasons:
+        state = Verdict.FAILED_RUN if failures else Verdict.NOT_RUN
         return ComparisonResult(
-            comparison, statistic.describe(), primary, horizon, seeds, not_run, None, Verdict.NOT_RUN, reasons
+            comparison,
+            statistic.describe(),
+            primary,
+            used_horizon,
+            seeds,
+            not_run,
+            None,
+            state,
+            failures or reasons,
         )
     samples = [values for values, _ in computed]
-    estimate = contrast(samples, [weight for _, weight in comparison.terms], comparison.reference)
+    weights = [weight for _, weight in comparison.terms]
+    estimate = contrast(samples, weights, comparison.reference)
+    p = stats.p_value(estimate, stats.boundary(comparison.direction, comparison.margin))
     return ComparisonResult(
         comparison=comparison,
         statistic=statistic.describe(),
         primary=primary,
-        horizon=horizon,
+        horizon=used_horizon,
         seeds=tuple(len(values) for values in samples),
         means=tuple(float(values.mean()) for values in samples),
         estimate=estimate,
-        verdict=verdict(comparison.direction, estimate, comparison.margin),
-        missing=(),
+        verdict=Verdict.FAILED_RUN if failures else stats.verdict(comparison.direction, estimate, comparison.margin),
+        missing=failures,
+        stds=tuple(float(values.std(ddof=1)) if values.size > 1 else math.nan for values in samples),
+        p_value=p,
+        probability=stats.probability_of_improvement(samples, weights, comparison.reference, comparison.direction),
     )
 
 
+def _judge_family(results: Sequence[ComparisonResult]) -> list[ComparisonResult]:
+    """Holm's adjustment over one claim's comparisons of one statistic, the verdicts it gives, and
+    for each inconclusive comparison the minimum detectable effect and the seeds needed."""
+    m = len(results)
+    adjusted = stats.holm(np.array([result.p_value for result in results])) if m else np.array([])
+    judged = []
+    for result, p in zip(results, adjusted, strict=True):
+        if result.estimate is None:
+            judged.append(dataclasses.replace(result, family=m))
+            continue
+        comparison = result.comparison
+        decided = stats.verdict(comparison.direction, result.estimate, comparison.margin, float(p))
+        verdict = Verdict.FAILED_RUN if result.verdict is Verdict.FAILED_RUN else decided
+        extra: dict = {}
+        if decided is Verdict.INCONCLUSIVE:
+            weights = [weight for _, weight in comparison.terms]
+            alpha = stats.ALPHA / m
+            distance = result.estimate.value - stats.boundary(comparison.direction, comparison.margin)
+            extra = {
+                "detectable": stats.minimum_detectable_effect(result.stds, result.seeds, weights, alpha),
+                "seeds_needed": stats.seeds_to_detect(distance, result.stds, weights, alpha),
+            }
+        judged.append(dataclasses.replace(result, adjusted_p=float(p), family=m, verdict=verdict, **extra))
+    return judged
+
+
+def budget_percent(fraction: float) -> str:
+    """A share of the paper's budget for a reader: "25%", "1.4%", "0.048%"."""
+    return f"{fraction:.0%}" if fraction >= 0.1 else f"{100 * fraction:.2g}%"
+
+
+def _budget_fraction(claim: Claim, budgets: Mapping[tuple[str, str], float] | None) -> float | None:
+    known = [budgets[(g.method, g.variant)] for g in claim.groups if budgets and (g.method, g.variant) in budgets]
+    return min(known) if known else None
+
+
 def evaluate_claims(
-    tables: ResultTables, claims: Iterable[Claim] = CLAIMS, arms: Sequence[str] | None = None
+    tables: ResultTables,
+    claims: Iterable[Claim] = CLAIMS,
+    arms: Sequence[str] | None = None,
+    budgets: Mapping[tuple[str, str], float] | None = None,
+    failed: FailedRuns | None = None,
 ) -> list[ClaimResult]:
-    """Every claim on every arm (default: the arms the results hold), in claim order."""
+    """Every claim on every arm (default: the arms the results hold), in claim order.
+
+    ``budgets``: (method, variant) -> fraction of the paper's training budget its runs had
+    (:func:`budget_fractions`); ``failed``: the configurations with a failed run on an arm, with
+    its one-line error (their comparisons are "failed run")."""
     results = []
     for claim in claims:
         claim = dataclasses.replace(
@@ -568,12 +732,87 @@ def evaluate_claims(
                 for comparison in claim.comparisons
             ),
         )
+        fraction = _budget_fraction(claim, budgets)
         for arm in tables.arms if arms is None else arms:
-            comparisons = tuple(
-                _evaluate_comparison(tables, comparison, statistic, index == 0, arm)
-                for comparison in claim.comparisons
+            by_statistic = [
+                _judge_family(
+                    [
+                        _evaluate_comparison(tables, comparison, statistic, index == 0, arm, claim.horizon, failed)
+                        for comparison in claim.comparisons
+                    ]
+                )
                 for index, statistic in enumerate(claim.statistics)
-            )
-            decisive = [result.verdict for result in comparisons if result.primary]
-            results.append(ClaimResult(claim, arm, combine(decisive), comparisons))
+            ]
+            comparisons = tuple(family[i] for i in range(len(claim.comparisons)) for family in by_statistic)
+            verdict = combine([result.verdict for result in by_statistic[0]])
+            note = ""
+            if verdict is Verdict.FAILED_RUN:
+                note = "; ".join(
+                    dict.fromkeys(m for r in by_statistic[0] if r.verdict is Verdict.FAILED_RUN for m in r.missing)
+                )
+            elif (
+                verdict in (Verdict.FAILS, Verdict.INCONCLUSIVE)
+                and claim.mechanism is not None
+                and fraction is not None
+                and fraction < 1.0
+                and claim.mechanism.shows(tables, arm) is False
+            ):
+                verdict = Verdict.BUDGET_TOO_SMALL
+                note = f"{claim.mechanism.rule}; in no seed did it, at {budget_percent(fraction)} of the paper's budget"
+            results.append(ClaimResult(claim, arm, verdict, comparisons, fraction, note))
     return results
+
+
+# Budgets ------------------------------------------------------------------------------------------
+_WORK_FIELD = ("steps", "iterations", "episodes", "epochs", "updates", "passes", "samples", "sequences", "timesteps")
+"""Names of the config fields that size training (a profile shortens a run through them)."""
+
+
+def budget_fraction(method: str, stored: Mapping[str, object]) -> float | None:
+    """The fraction of the paper's training budget one stored run had, from its ``config.json``.
+
+    The paper's config is the method's defaults with the run's variant overrides (the defaults are
+    the papers' values). The work is the method's ``training_budget(config)`` where it has one,
+    else the product of the fields its profiles shorten whose names say they size training
+    (steps, iterations, passes, ...; for a method whose fields are alternatives, e.g. SB3's
+    timesteps for TD3 and iterations for PPO, the product understates its share). None for a
+    baseline (nothing to train), a method that is not registered, or a config it cannot read.
+    """
+    if not catalog.is_available(method):
+        return None
+    entry = catalog.get_entry(method)
+    if entry.baseline:
+        return None
+    method_section = stored.get("method", {})
+    overrides = method_section.get("variant_overrides", {}) if isinstance(method_section, dict) else {}
+    if not isinstance(stored.get("method_config"), dict):
+        return None
+    try:
+        paper = replace_checked(entry.config_cls(), dict(overrides))
+        run = config_from_dict(entry.config_cls, dict(stored["method_config"]))
+    except (AorError, TypeError, ValueError):  # a config of an older version of the method
+        return None
+    if entry.training_budget is not None:
+        full = float(entry.training_budget(paper))
+        return float(entry.training_budget(run)) / full if full > 0 else None
+    names = sorted(
+        {name for budgets in entry.profile_budgets.values() for name in budgets if any(w in name for w in _WORK_FIELD)}
+    )
+    fraction = 1.0
+    for name in names:
+        full, used = getattr(paper, name), getattr(run, name)
+        if isinstance(full, (int, float)) and not isinstance(full, bool) and full > 0:
+            fraction *= float(used) / float(full)
+    return fraction
+
+
+def budget_fractions(configs: Mapping[object, Mapping[str, object]]) -> dict[tuple[str, str], float]:
+    """(method, variant) -> the smallest :func:`budget_fraction` of its stored runs (keys with
+    ``method`` and ``variant``, e.g. RunKeys, to their ``config.json``); baselines are left out."""
+    fractions: dict[tuple[str, str], float] = {}
+    for key, stored in configs.items():
+        fraction = budget_fraction(key.method, stored)
+        if fraction is not None:
+            name = (key.method, key.variant)
+            fractions[name] = min(fraction, fractions.get(name, fraction))
+    return fractions

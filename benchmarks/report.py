@@ -44,7 +44,7 @@ from aorbench.errors import AorError, DataError, cli_entry
 from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
 from benchmarks import catalog, figures, results, sessions, tables
-from benchmarks.claims import CLAIMS, CurvesByRun, ResultTables, evaluate_claims
+from benchmarks.claims import CLAIMS, CurvesByRun, ResultTables, budget_fractions, evaluate_claims
 from benchmarks.figures import FigureOutput
 from benchmarks.profiles import PROFILES
 from benchmarks.studies import STUDIES, Study
@@ -489,8 +489,17 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     files: dict[str, bytes] = {}
     made: list[Table] = []
 
-    claim_results = evaluate_claims(stored.tables)
+    from benchmarks import summary  # it builds report blocks: imported here, not at the top
+
+    results.require_one_protocol(stored.configs, where=str(stored.runs_root))
+    failures = summary.relevant_failures(
+        results.read_failures(stored.results_folder, stored.runs_root), stored.dataset_hash, stored.profile
+    )
+    claim_results = evaluate_claims(
+        stored.tables, budgets=budget_fractions(stored.configs), failed=summary.failed_configurations(failures)
+    )
     claim_tables = [tables.claims_summary(claim_results), tables.claims_details(claim_results)]
+    failure_blocks, failure_tables = summary.failed_run_blocks(failures)
     board_tables, board_missing = leaderboard_tables(stored)
     outputs = study_figures(stored, dataset, why)
     for output in outputs:
@@ -525,6 +534,7 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
         )
     blocks += [Heading(2, "Claims"), Text("Verdict rules (stated once):"), Items(tuple(tables.verdict_rules_text()))]
     blocks += [TableBlock(table) for table in claim_tables]
+    blocks += failure_blocks
 
     blocks += [
         Heading(2, "Leaderboard"),
@@ -587,6 +597,7 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     blocks.insert(
         next(i for i, block in enumerate(blocks) if isinstance(block, Heading) and block.level == 2), Contents(sections)
     )
+    made += failure_tables
     made += claim_tables + board_tables + data_tables + method_tables + protocol + [deviations, *provenance, cost]
     if scheduling:
         made.append(scheduling)
@@ -657,4 +668,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks import report  # run as the imported module: one set of block classes (benchmarks.summary)
+
+    sys.exit(report.main())

@@ -423,3 +423,87 @@ def export_tables(root: Path, out_dir: Path | None = None) -> list[Path]:
             os.replace(staging, path)
             written.append(path)
     return written
+
+
+# Failed runs and the evaluation protocol (read by the report) ---------------------------------------
+FAILURES_SUBFOLDER = "failures"
+"""``RESULTS/failures/<run folder name>.log``: the grid's record of a run that raised: the key as
+``str(RunKey)`` ("method/variant arm seed N (profile, dataset)") on the first line, then the
+traceback. The file name carries the data set hash's first 8 characters."""
+_FAILED_KEY = re.compile(
+    r"^(?P<method>[^/\s]+)/(?P<variant>.+) (?P<arm>\S+) seed (?P<seed>\d+) \((?P<profile>[^,]+), (?P<dataset>[^)]*)\)$"
+)
+
+
+@dataclass(frozen=True)
+class RunFailureRecord:
+    """A run that failed and has not succeeded since."""
+
+    key: RunKey
+    """Its key; ``dataset_hash`` holds only the hash's first 8 characters (all the log keeps)."""
+    error: str
+    """The last line of the traceback (the exception and its message)."""
+    log: Path
+
+    def of(self, dataset_hash: str, profile: str) -> bool:
+        """Whether the failed run belongs to the results of this data set and profile."""
+        return (
+            bool(self.key.dataset_hash)
+            and dataset_hash.startswith(self.key.dataset_hash)
+            and self.key.profile == profile
+        )
+
+
+def _failed_key(log: Path, first_line: str) -> RunKey:
+    """The key of a failure log, from its first line and its file name ("?" fields where unreadable)."""
+    match = _FAILED_KEY.match(first_line.strip())
+    digest = log.stem.split("__", 1)[0].rsplit("-", 1)[-1] if "__" in log.stem else ""
+    if match is None:
+        return RunKey("?", digest, "?", "?", log.stem, "?", -1)
+    return RunKey(
+        match["dataset"], digest, match["profile"], match["method"], match["variant"], match["arm"], int(match["seed"])
+    )
+
+
+def read_failures(results_folder: Path, runs_root: Path | None = None) -> list[RunFailureRecord]:
+    """Every failure log under ``results_folder/failures`` whose run has no complete folder (the
+    grid retries a failed run on its next call; once it succeeds its old log no longer counts),
+    sorted by file name. An unreadable log is kept, under "?" fields, rather than dropped."""
+    folder = Path(results_folder) / FAILURES_SUBFOLDER
+    runs_root = Path(runs_root) if runs_root is not None else Path(results_folder) / RUNS_SUBFOLDER
+    records = []
+    for log in sorted(folder.glob("*.log")) if folder.is_dir() else []:
+        stored = runs_root / log.stem
+        if stored.is_dir():
+            try:
+                verify_folder(stored)
+                continue
+            except CorruptRun:
+                pass
+        lines = log.read_text(errors="replace").splitlines()
+        error = next((line.strip() for line in reversed(lines[1:]) if line.strip()), "no traceback stored")
+        records.append(RunFailureRecord(_failed_key(log, lines[0] if lines else ""), error, log))
+    return records
+
+
+PROTOCOL_FREE_FIELDS = ("seed",)
+"""Fields of a stored ``eval_config`` that differ between runs of one protocol (the run's seed)."""
+
+
+def require_one_protocol(configs: dict[RunKey, dict[str, Any]], where: str = "the results") -> None:
+    """AorError (one line) if the runs' stored evaluation configs differ beyond the run seed: a
+    report over runs scored under different protocols (``--set eval.*``) would compare apples
+    with oranges."""
+    seen: dict[str, list[RunKey]] = {}
+    for key, config in configs.items():
+        protocol = {k: v for k, v in (config.get("eval_config") or {}).items() if k not in PROTOCOL_FREE_FIELDS}
+        seen.setdefault(json.dumps(protocol, sort_keys=True), []).append(key)
+    if len(seen) <= 1:
+        return
+    protocols = [json.loads(text) for text in seen]
+    differing = sorted({name for p in protocols for name in p if len({json.dumps(q.get(name)) for q in protocols}) > 1})
+    first, second = (keys[0] for keys in list(seen.values())[:2])
+    raise AorError(
+        f"{where} mix {len(seen)} evaluation protocols (eval.{', eval.'.join(differing)} differ, e.g. "
+        f"{first.folder_name} and {second.folder_name}): report each from its own --results folder"
+    )

@@ -338,7 +338,10 @@ def power(effect: np.ndarray, se: np.ndarray, df: np.ndarray, alpha: float = ALP
     freedom: P(|T'| > t_{1-alpha/2, df}) with T' noncentral t (noncentrality effect / se)."""
     critical = scipy_stats.t.ppf(1.0 - alpha / 2, df)
     noncentrality = np.asarray(effect, dtype=np.float64) / se
-    return scipy_stats.nct.sf(critical, df, noncentrality) + scipy_stats.nct.cdf(-critical, df, noncentrality)
+    with np.errstate(invalid="ignore"):
+        exact = scipy_stats.nct.sf(critical, df, noncentrality) + scipy_stats.nct.cdf(-critical, df, noncentrality)
+    normal = scipy_stats.norm.sf(critical - noncentrality) + scipy_stats.norm.cdf(-critical - noncentrality)
+    return np.where(np.isnan(exact), normal, exact)  # scipy's nct gives NaN at thousands of df: normal there
 
 
 POWER_DRAWS = 10_000
@@ -358,7 +361,22 @@ def _welch_draws(
     means = rng.standard_normal((draws, sigma.size)) * sigma / np.sqrt(n)
     variances = sigma**2 * rng.chisquare(n - 1, size=(draws, sigma.size)) / (n - 1)
     noise, se, df = welch(means, variances, np.broadcast_to(n, means.shape), weights)
-    return noise, scipy_stats.t.ppf(1.0 - alpha / 2, df) * se
+    return noise, _t_critical(1.0 - alpha / 2, df) * se
+
+
+def _t_critical(quantile: float, df: np.ndarray) -> np.ndarray:
+    """``scipy.stats.t.ppf(quantile, df)`` for many df at once: exact on 257 points evenly spaced in
+    1 / df over the df present, linear in 1 / df between them (smooth there: relative errors below 1e-4)."""
+    df = np.asarray(df, dtype=np.float64)
+    finite = np.isfinite(df)
+    if not finite.any():
+        return np.full(df.shape, scipy_stats.norm.ppf(quantile))
+    inverse = np.where(finite, 1.0 / np.where(finite, df, 1.0), 0.0)
+    grid = np.linspace(inverse.min(), inverse.max(), 257)
+    with np.errstate(divide="ignore"):
+        values = np.where(grid > 0, scipy_stats.t.ppf(quantile, 1.0 / np.where(grid > 0, grid, 1.0)), 0.0)
+    values = np.where(grid > 0, values, scipy_stats.norm.ppf(quantile))
+    return np.interp(inverse, grid, values)
 
 
 def welch_power(
@@ -419,9 +437,27 @@ def seeds_to_detect(
     def enough(seeds: int) -> bool:
         return welch_power(abs(effect), stds, [seeds] * len(stds), weights, alpha) >= target
 
-    if not enough(MAX_SEEDS):
+    # The noncentral t with the population's Welch df overstates the power a little (it takes the
+    # df as known), so its answer is a lower bound: find it by bisection, step up, then bisect.
+    variances = np.asarray(stds, dtype=np.float64) ** 2
+
+    def roughly_enough(seeds: int) -> bool:
+        _, se, df = welch(np.zeros(variances.size), variances, np.full(variances.size, seeds), weights)
+        return bool(power(abs(effect), se, df, alpha) >= target)
+
+    if not roughly_enough(MAX_SEEDS):
         return None
-    low, high = 1, MAX_SEEDS  # enough(high); not enough(low) (one seed tests nothing)
+    low, high = 1, MAX_SEEDS
+    while high - low > 1:
+        middle = (low + high) // 2
+        low, high = (low, middle) if roughly_enough(middle) else (middle, high)
+    low = high - 1
+    step = 1
+    while not enough(high):  # enough(high) and not enough(low) once the loop ends
+        if high == MAX_SEEDS:
+            return None
+        low, high = high, min(high + step, MAX_SEEDS)
+        step *= 2
     while high - low > 1:
         middle = (low + high) // 2
         low, high = (low, middle) if enough(middle) else (middle, high)

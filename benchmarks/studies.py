@@ -208,7 +208,7 @@ STUDIES: dict[str, Study] = {
                 Entry("ppo_de", "full", "Ours (PPO-DE)"),
                 Entry("etrpo", None, "E-TRPO"),
                 Entry("dql", None, "DQL"),
-                Entry("random", None, "Random"),
+                Entry("random_discrete", None, "Random (discrete)"),  # the paper's: uniform over its 10 moves
                 Entry("sequential", None, "Sequential"),
             ),
             open_to_new_methods=True,

@@ -35,7 +35,7 @@ from aorbench.errors import AorError
 from aorbench.evaluate import EvalConfig
 from benchmarks import stats
 from benchmarks.catalog import MethodEntry
-from benchmarks.claims import NON_INFERIORITY_MARGIN, ClaimResult, ResultTables
+from benchmarks.claims import NON_INFERIORITY_MARGIN, ClaimResult, ResultTables, budget_percent
 from benchmarks.stats import VERDICT_RULES, Verdict
 from benchmarks.studies import ResolvedEntry
 from data.rendered_report import statistics_table
@@ -258,15 +258,38 @@ def verdict_rules_text() -> list[str]:
     return [
         *(f"{rule}." for rule in VERDICT_RULES.values()),
         "The effect is the claimed contrast of configuration means (e.g. A - B) of a statistic computed per seed; "
-        f"its {stats.CONFIDENCE:.0%} CI is a percentile bootstrap ({stats.N_RESAMPLES} resamples, generator seed "
-        f"{stats.BOOTSTRAP_SEED}) that resamples each configuration's seeds independently.",
-        f"The margin of A >= B is {NON_INFERIORITY_MARGIN:g} accuracy (one percentage point). Claims about training "
-        "curves compare one configuration's per-seed statistic with the threshold the claim names.",
+        f"its {stats.CONFIDENCE:.0%} CI is Welch's t-interval (seeds of different configurations are independent "
+        "runs; no equal variances assumed), calibrated at 3-10 seeds where a percentile bootstrap is not.",
+        "Multiplicity: a claim is a family of comparisons. Their p-values (per statistic) are adjusted by "
+        "Holm-Bonferroni, so the probability that any comparison of a claim is wrongly decisive is at most 5%; "
+        "a comparison whose own 95% CI excludes 0 can therefore stay inconclusive in a large family.",
+        f"The margin of A >= B is {NON_INFERIORITY_MARGIN:g} accuracy (one percentage point): A >= B holds even "
+        "when A is significantly below B, as long as it is significantly less than the margin below. Claims about "
+        "training curves compare one configuration's per-seed statistic with the threshold the claim names.",
+        "P(improvement) is the probability that one seed of each configuration shows the claimed order "
+        "(rliable's probability of improvement; ties count half).",
+        f"An inconclusive comparison shows the smallest effect its seeds detect with {stats.POWER:.0%} power "
+        "(MDE, distance from the boundary, at the family's Bonferroni level 0.05 / m) and the seeds per "
+        "configuration that would detect the observed effect: a large MDE means too few seeds, a small MDE with "
+        "an effect near 0 means no effect to find.",
         "A configuration with fewer than two seeds has no CI: its comparisons are inconclusive.",
-        "A claim made of several comparisons fails if any fails; is not run if any comparison lacks its runs; "
-        "holds if all hold; is inconclusive otherwise. Only the first statistic listed (for accuracy claims, the mean "
-        "accuracy over k = 1..T) decides; the accuracy at k = T is shown beside it.",
+        "A claim made of several comparisons fails if any fails; reads failed run if a run it needs failed (the "
+        "error is listed under Failed runs); is not run if any comparison lacks its runs; holds if all hold; is "
+        "inconclusive otherwise. Only the first statistic listed (for accuracy claims, the mean accuracy over "
+        "k = 1..T) decides; the accuracy at k = T is shown beside it. T is the claim's paper's own horizon where it "
+        "states one (E-TRPO: T = 10), else the last k every compared run evaluated.",
+        "Budget: every claim shows the fraction of its paper's training budget its runs had (the smallest over its "
+        "trained configurations). A claim whose mechanism did not show in training reads budget too small instead "
+        "of fails or inconclusive when that fraction is under 1 (the rule is stated beside it: e.g. PPO-DE's "
+        "entropy schedule shows only once adaptive c's sigma-bar has reached the first stage's lower bound).",
     ]
+
+
+def budget_text(fraction: float | None) -> str:
+    """A claim's share of its paper's training budget, e.g. "1.4%"; "—" for baselines only."""
+    if fraction is None or not math.isfinite(fraction):
+        return MISSING
+    return budget_percent(fraction)
 
 
 def claims_summary(results: Sequence[ClaimResult]) -> Table:
@@ -282,15 +305,25 @@ def claims_summary(results: Sequence[ClaimResult]) -> Table:
                 "arm": result.arm,
                 "verdict": str(result.verdict),
                 "comparisons holding": f"{held}/{len(decisive)}",
-                "missing runs": "; ".join(result.missing) or MISSING,
+                "budget": budget_text(result.budget_fraction),
+                "why": result.note or MISSING,
+                "missing runs": "; ".join(m for m in result.missing if " failed: " not in m) or MISSING,
             }
         )
-    columns = ["claim", "figure", "statement", "arm", "verdict", "comparisons holding", "missing runs"]
+    columns = ["claim", "figure", "statement", "arm", "verdict", "comparisons holding", "budget", "why", "missing runs"]
     return Table(
         "claims_summary",
-        "Claims of the papers (DESIGN.md section 6): one verdict per claim and arm",
+        "Claims of the papers: one verdict per claim and arm, and the share of the paper's budget its runs had",
         _frame(rows, columns),
     )
+
+
+def _seeds_needed(comparison: Any) -> str:
+    if comparison.verdict is not Verdict.INCONCLUSIVE or comparison.estimate is None:
+        return MISSING
+    if comparison.seeds_needed is None:
+        return f"> {stats.MAX_SEEDS}" if comparison.estimate.value else "never (effect 0)"
+    return str(comparison.seeds_needed)
 
 
 def claims_details(results: Sequence[ClaimResult]) -> Table:
@@ -298,6 +331,7 @@ def claims_details(results: Sequence[ClaimResult]) -> Table:
     for result in results:
         for comparison in result.comparisons:
             estimate = comparison.estimate
+            inconclusive = comparison.verdict is Verdict.INCONCLUSIVE
             rows.append(
                 {
                     "claim": result.claim.id,
@@ -310,7 +344,11 @@ def claims_details(results: Sequence[ClaimResult]) -> Table:
                     "means": " vs ".join(number(mean) for mean in comparison.means),
                     "effect": number(estimate.value) if estimate else MISSING,
                     "95% CI": interval(estimate.ci_low, estimate.ci_high) if estimate else MISSING,
+                    "p (Holm)": f"{number(comparison.adjusted_p)} (m = {comparison.family})" if estimate else MISSING,
+                    "P(improvement)": number(comparison.probability, 2),
                     "verdict": str(comparison.verdict),
+                    "MDE (80%)": number(comparison.detectable) if inconclusive else MISSING,
+                    "seeds to detect": _seeds_needed(comparison),
                     "why not run": "; ".join(comparison.missing) or MISSING,
                 }
             )
@@ -330,7 +368,16 @@ def claims_details(results: Sequence[ClaimResult]) -> Table:
                     "effect": estimate.value if estimate else math.nan,
                     "ci_low": estimate.ci_low if estimate else math.nan,
                     "ci_high": estimate.ci_high if estimate else math.nan,
+                    "se": estimate.se if estimate else math.nan,
+                    "df": estimate.df if estimate else math.nan,
+                    "p": comparison.p_value,
+                    "p_holm": comparison.adjusted_p,
+                    "family": comparison.family,
+                    "probability_of_improvement": comparison.probability,
+                    "mde": comparison.detectable,
+                    "seeds_to_detect": comparison.seeds_needed,
                     "verdict": str(comparison.verdict),
+                    "budget_fraction": result.budget_fraction,
                     "missing": "; ".join(comparison.missing),
                 }
             )
@@ -345,12 +392,17 @@ def claims_details(results: Sequence[ClaimResult]) -> Table:
         "means",
         "effect",
         "95% CI",
+        "p (Holm)",
+        "P(improvement)",
         "verdict",
+        "MDE (80%)",
+        "seeds to detect",
         "why not run",
     ]
     return Table(
         "claims",
-        "Every comparison behind the claims: effect, its 95% bootstrap CI and the verdict",
+        "Every comparison behind the claims: effect, its 95% Welch CI, Holm-adjusted p, P(improvement), the "
+        "verdict, and for an inconclusive comparison what its seeds could detect",
         _frame(rows, columns),
         pd.DataFrame(tidy),
     )

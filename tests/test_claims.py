@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -213,3 +215,169 @@ def test_every_claimed_configuration_of_an_available_method_is_a_known_variant()
         for group in c.groups:
             if catalog.is_available(group.method):
                 assert group.resolved().variant in catalog.get_entry(group.method).variants, group.name
+
+
+# Holm, power, P(improvement) ------------------------------------------------------------------------
+def test_a_claims_comparisons_are_one_holm_family():
+    """td3-fig5-purposeful has six comparisons: one that would hold alone (p just under 0.05) is
+    inconclusive in the family, and says what its seeds could detect."""
+    borderline = [0.700, 0.740, 0.720]
+    runs = runs_table(
+        {
+            ("dql", resolve_variant("dql", None)): borderline,
+            ETRPO: [0.55, 0.75, 0.65],
+            ("td3_vtm", "ours"): [0.60, 0.70, 0.75],
+            ("random", "default"): [0.665, 0.675, 0.67],
+            ("sequential", "default"): [0.60, 0.70, 0.65],
+        }
+    )
+    result = evaluate("td3-fig5-purposeful", runs)
+    dql_random = next(r for r in result.comparisons if r.primary and r.comparison.label == "DQL > random")
+    assert dql_random.family == 6
+    assert dql_random.p_value < 0.05 <= dql_random.adjusted_p
+    assert dql_random.verdict is Verdict.INCONCLUSIVE
+    assert dql_random.estimate.ci_low > 0  # its own 95% CI excludes 0: the family decides
+    assert dql_random.detectable > dql_random.estimate.value
+    assert dql_random.seeds_needed > 3
+    assert dql_random.probability == pytest.approx(1.0)
+    assert result.verdict is Verdict.INCONCLUSIVE
+    alone = evaluate_claims(
+        ResultTables.from_long(runs, no_curves()),
+        [dataclasses.replace(claim("td3-fig5-purposeful"), comparisons=(dql_random.comparison,))],
+    )[0]
+    assert alone.verdict is Verdict.HOLDS  # a family of one: its own 95% CI decides
+    decided = evaluate("td3-fig5-ours", runs_table({("td3_vtm", "ours"): SEEDS_HIGH, ETRPO: SEEDS_LOW}))
+    assert all(np.isnan(r.detectable) and r.seeds_needed is None for r in decided.comparisons)
+
+
+def test_probability_of_improvement_beside_each_effect():
+    result = evaluate("td3-fig9", runs_table({("td3_vtm", "ours"): SEEDS_WIDE, ("td3_vtm", "uniform"): SEEDS_HIGH}))
+    primary = next(r for r in result.comparisons if r.primary)
+    wins = sum(a > b for a in SEEDS_WIDE for b in SEEDS_HIGH) + 0.5 * sum(
+        a == b for a in SEEDS_WIDE for b in SEEDS_HIGH
+    )
+    assert primary.probability == pytest.approx(wins / 25)
+
+
+def test_non_inferiority_inside_the_margin_holds_even_below_zero():
+    """E-TRPO 0.5 points under DQL on every seed, very consistently: inside the 1-point margin."""
+    etrpo = [0.700, 0.701, 0.699, 0.700, 0.700]
+    dql = [0.705, 0.706, 0.704, 0.705, 0.705]
+    runs = runs_table({ETRPO: etrpo, ("dql", resolve_variant("dql", None)): dql})
+    result = evaluate("etrpo-fig3-best", runs)
+    first = next(r for r in result.comparisons if r.primary)
+    assert first.estimate.ci_high < 0 and first.estimate.ci_low > -0.01
+    assert first.verdict is Verdict.HOLDS
+
+
+# Consistency -------------------------------------------------------------------------------------------
+def runs_to(configs: dict[tuple[str, str], list[list[float]]]) -> pd.DataFrame:
+    """Runs whose accuracy per k = 0..len-1 is given per seed."""
+    rows = []
+    for (method, variant), per_seed in configs.items():
+        for seed, curve in enumerate(per_seed):
+            for k, accuracy in enumerate(curve):
+                rows.append(
+                    {"method": method, "variant": variant, "arm": "left", "seed": seed, "k": k, "accuracy": accuracy}
+                )
+    return pd.DataFrame(rows)
+
+
+def test_etrpo_claims_are_judged_on_its_own_horizon():
+    """Runs evaluated to k = 12: E-TRPO leads up to k = 10 (its T) and falls behind after."""
+    lead = [[0.3] + [0.8] * 10 + [0.0, 0.0]]
+    behind = [[0.3] + [0.7] * 12]
+    runs = runs_to({ETRPO: lead * 3, ("sequential", "default"): [[0.3] + [0.6] * 12] * 3})
+    runs = pd.concat([runs, runs_to({("dql", resolve_variant("dql", None)): behind * 3})])
+    result = evaluate("etrpo-fig3-sequential", runs)
+    etrpo = [r for r in result.comparisons if r.comparison.label == "E-TRPO > sequential"]
+    assert {r.horizon for r in etrpo} == {10}
+    assert all(r.verdict is Verdict.HOLDS for r in etrpo)
+    td3 = evaluate("td3-fig5-purposeful", runs)
+    assert {r.horizon for r in td3.comparisons if r.horizon is not None} == {12}
+
+
+def test_running_a_figures_study_alone_runs_every_configuration_its_claims_need():
+    from benchmarks.studies import STUDIES, resolve
+
+    prefixes = {"TD3-VTM": "TD3-VTM", "PPO-DE": "PPO-DE", "E-TRPO": "E-TRPO"}
+    for c in CLAIMS:
+        paper, figure = c.figure.split(" ", 1)
+        studies = [s for s in STUDIES.values() if s.paper.startswith(prefixes[paper]) and s.figure == figure]
+        assert studies, c.id
+        covered = {(e.method, e.variant) for s in studies for e in resolve(s)}
+        for group in c.groups:
+            resolved = group.resolved()
+            assert (resolved.method, resolved.variant) in covered, (c.id, group.name)
+
+
+def test_ppo_fig9_figure_and_claim_use_the_discrete_random_baseline():
+    from benchmarks.studies import STUDIES
+
+    methods_drawn = {entry.method for entry in STUDIES["ppo-comparison"].entries}
+    assert "random_discrete" in methods_drawn and "random" not in methods_drawn
+    assert "random_discrete" in {g.method for g in claim("ppo-fig9").groups}
+
+
+# Budget honesty and failed runs ------------------------------------------------------------------------
+def schedule_runs(sigma_reaches_the_stage: bool) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """PPO-DE c = 0 (BL+SSDN) with sigma-bar rising a little, adaptive c (full) whose sigma-bar does
+    or does not reach the first stage's lower bound."""
+    runs = runs_table({("ppo_de", "BL+SSDN"): [0.7] * 3, ("ppo_de", "full"): [0.7] * 3})
+    rising = [[0.7, 0.80, 0.85, 0.8, 0.85, 0.9], [0.7, 0.81, 0.84, 0.8, 0.8, 0.9], [0.7, 0.79, 0.86, 0.79, 0.86, 0.9]]
+    full_sigma = [[0.7, 0.8, 0.9, 1.0, 110.0 if sigma_reaches_the_stage else 1.1, 1.2]] * 3
+    curves = pd.concat(
+        [
+            curves_table("ppo_de", "BL+SSDN", {"sigma_bar": rising}),
+            curves_table(
+                "ppo_de",
+                "full",
+                {"sigma_bar": full_sigma, "sigma_low": [[106.0] * 6] * 3, "sigma_high": [[120.0] * 6] * 3},
+            ),
+        ]
+    )
+    return runs, curves
+
+
+def test_a_mechanism_that_did_not_show_at_a_small_budget_reads_budget_too_small():
+    runs, curves = schedule_runs(sigma_reaches_the_stage=False)
+    tables = ResultTables.from_long(runs, curves)
+    small = {("ppo_de", "BL+SSDN"): 60 / 4200, ("ppo_de", "full"): 60 / 4200}
+    (result,) = evaluate_claims(tables, [claim("ppo-fig3-shrink")], budgets=small)
+    assert result.verdict is Verdict.BUDGET_TOO_SMALL
+    assert result.budget_fraction == pytest.approx(60 / 4200)
+    assert "sigma_L" in result.note and "1.4%" in result.note
+    assert result.comparisons[0].verdict is Verdict.FAILS  # the comparison itself is shown as measured
+    (paper,) = evaluate_claims(tables, [claim("ppo-fig3-shrink")], budgets=dict.fromkeys(small, 1.0))
+    assert paper.verdict is Verdict.FAILS and paper.budget_fraction == 1.0
+    runs, curves = schedule_runs(sigma_reaches_the_stage=True)
+    (reached,) = evaluate_claims(ResultTables.from_long(runs, curves), [claim("ppo-fig3-shrink")], budgets=small)
+    assert reached.verdict is Verdict.FAILS
+
+
+def test_claims_resting_on_a_failed_run_read_failed_run():
+    runs = runs_table({("td3_vtm", "ours"): SEEDS_HIGH, ("td3_vtm", "woBC"): SEEDS_LOW})  # woVTM failed
+    failed = {("td3_vtm", "woVTM", "left"): "FloatingPointError: loss is NaN"}
+    (result,) = evaluate_claims(ResultTables.from_long(runs, no_curves()), [claim("td3-fig8-order")], failed=failed)
+    assert result.verdict is Verdict.FAILED_RUN
+    assert "FloatingPointError: loss is NaN" in result.note
+    verdicts = [r.verdict for r in result.comparisons if r.primary]
+    assert verdicts == [Verdict.HOLDS, Verdict.FAILED_RUN]
+    # one seed failed and two are stored: the comparison is not judged on the survivors
+    runs = runs_table({("td3_vtm", "ours"): SEEDS_HIGH, ETRPO: SEEDS_LOW})
+    failed = {("td3_vtm", "ours", "left"): "RuntimeError: boom"}
+    (result,) = evaluate_claims(ResultTables.from_long(runs, no_curves()), [claim("td3-fig5-ours")], failed=failed)
+    assert result.verdict is Verdict.FAILED_RUN
+
+
+def test_budget_fraction_of_a_stored_run():
+    from aorbench.config import config_to_dict, replace_checked
+    from benchmarks.claims import budget_fraction
+    from methods import ppo_de, td3_vtm
+
+    quick = replace_checked(ppo_de.Config(), ppo_de.PROFILE_BUDGETS["quick"])
+    stored = {"method": {"variant_overrides": {}}, "method_config": config_to_dict(quick)}
+    assert budget_fraction("ppo_de", stored) == pytest.approx(60 / 4200)
+    paper = {"method": {"variant_overrides": {}}, "method_config": config_to_dict(td3_vtm.Config())}
+    assert budget_fraction("td3_vtm", paper) == pytest.approx(1.0)
+    assert budget_fraction("random", paper) is None

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 import baselines
-from aorbench.config import config_to_dict
+from aorbench.config import config_to_dict, replace_checked
 from aorbench.evaluate import EvalConfig
 from benchmarks import results
 from benchmarks.report import build_report, main
@@ -106,6 +106,20 @@ def policy_for(method: str):
     return baselines.Oracle() if method == "oracle" else baselines.RandomContinuous()
 
 
+def paper_method_config(method: str, variant: str) -> dict:
+    """What a run at the paper's budget stores about its method (nothing for a baseline)."""
+    from benchmarks import catalog
+
+    entry = catalog.get_entry(method)
+    if entry.baseline:
+        return {}
+    overrides = entry.variants[variant]
+    return {
+        "method": {"variant_overrides": overrides},
+        "method_config": config_to_dict(replace_checked(entry.config_cls(), overrides)),
+    }
+
+
 def write_synthetic_runs(root: Path, dataset_hash: str, runs: dict = RUNS) -> None:
     for (method, variant), (arms, seeds, level, slope, make_curves) in runs.items():
         for arm in arms:
@@ -115,6 +129,7 @@ def write_synthetic_runs(root: Path, dataset_hash: str, runs: dict = RUNS) -> No
                     root,
                     key,
                     config={
+                        **paper_method_config(method, variant),
                         "eval_config": config_to_dict(EvalConfig(horizon=HORIZON, seed=seed)),
                         "dataset": {"name": "synth", "hash": dataset_hash, "options": {}},
                     },
@@ -153,9 +168,25 @@ def stored(tmp_path_factory):
             }
         )
     )
+    write_failures(results_folder, dataset.hash)
     out = tmp_path_factory.mktemp("report")
     build_report(results_folder, out)
     return results_folder, out
+
+
+FAILED_ERROR = "FloatingPointError: critic loss is NaN at step 412"
+
+
+def write_failures(results_folder: Path, dataset_hash: str) -> None:
+    """Failure logs as the grid writes them: woBC seed 0 failed; ours seed 0 failed once and has
+    succeeded since (its run folder is stored), so it no longer counts."""
+    from benchmarks.executors import RunFailure
+    from benchmarks.replicate import _write_failure
+
+    for variant in ("woBC", "ours"):
+        key = results.RunKey("synth", dataset_hash, "quick", "td3_vtm", variant, "left", 0)
+        trace = f'Traceback (most recent call last):\n  File "methods/td3_vtm.py", line 1, in train\n{FAILED_ERROR}\n'
+        _write_failure(results_folder, RunFailure(key, FAILED_ERROR, trace))
 
 
 def read_csv(out: Path, name: str) -> pd.DataFrame:
@@ -300,3 +331,41 @@ def test_the_performance_table_gives_ratios_to_the_group_reference_and_the_machi
     assert table.loc["vtm", "x reference"] == "1.20" and table.loc["plain", "x reference"] == "reference"
     assert table.loc["vtm", "x machine unit"] == "6.0" and table.loc["tree", "x machine unit"] == "0.5"
     assert table.loc["tree", "x reference"] == tables.MISSING and "ratio 1.2" in table.loc["vtm", "its own figures"]
+
+
+def test_failed_runs_are_listed_and_their_claims_read_failed_run(stored):
+    _, out = stored
+    report = (out / "report.md").read_text()
+    section = report.split("## Failed runs", 1)[1].split("\n## ", 1)[0]
+    assert FAILED_ERROR in section and "woBC" in section
+    assert "| ours |" not in section  # it failed once, then succeeded
+    failed = read_csv(out, "failed_runs")
+    assert list(failed["variant"]) == ["woBC"] and list(failed["error"]) == [FAILED_ERROR]
+    summary = read_csv(out, "claims_summary").set_index(["claim", "arm"])
+    assert summary.loc[("td3-fig8-order", "left"), "verdict"] == "failed run"
+    assert FAILED_ERROR in summary.loc[("td3-fig8-order", "left"), "why"]
+    assert summary.loc[("td3-fig9", "left"), "verdict"] == "holds"  # does not rest on woBC
+
+
+def test_every_claim_carries_its_budget_fraction(stored):
+    _, out = stored
+    details = read_csv(out, "claims")
+    trained = details[details["claim"] == "td3-fig9"]
+    assert (trained["budget_fraction"] == 1.0).all()  # the synthetic runs store the paper's config
+    summary = read_csv(out, "claims_summary").set_index(["claim", "arm"])
+    assert summary.loc[("td3-fig9", "left"), "budget"] == "100%"
+
+
+def test_mixed_evaluation_protocols_are_refused(tmp_path, capsys):
+    one = {("random", "default"): (("left",), 2, 0.5, 0.0, None)}
+    write_synthetic_runs(tmp_path / "res" / "runs", "aa" * 32, one)
+    folder = results.run_folders(tmp_path / "res" / "runs")[0]
+    config = json.loads((folder / results.CONFIG_FILE).read_text())
+    config["eval_config"]["boundary"] = "wrap"  # as --set eval.boundary='"wrap"' would store it
+    (folder / results.CONFIG_FILE).write_text(json.dumps(config))
+    checksums = json.loads((folder / results.CHECKSUMS_FILE).read_text())
+    checksums[results.CONFIG_FILE] = results._sha256(folder / results.CONFIG_FILE)
+    (folder / results.CHECKSUMS_FILE).write_text(json.dumps(checksums))
+    status, err = run_cli(["--results", str(tmp_path / "res"), "--out", str(tmp_path / "out")], capsys)
+    assert status == 2 and err.count("\n") == 1 and "mix 2 evaluation protocols" in err and "eval.boundary" in err
+    assert not (tmp_path / "out").exists()
