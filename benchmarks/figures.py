@@ -158,7 +158,10 @@ def study_entries(study: Study) -> tuple[ResolvedEntry, ...]:
         )
     if study.open_to_new_methods:
         for name in sorted(set(methods.METHOD_MODULES) - studies.methods_named_by_studies()):
-            resolved.append(ResolvedEntry(name, resolve_variant(name, None), name, "", method_cheats(name)))
+            variant = resolve_variant(name, None)
+            resolved.append(
+                ResolvedEntry(name, variant, studies.readable_label(name, variant), "", method_cheats(name))
+            )
     return tuple(resolved)
 
 
@@ -285,6 +288,10 @@ def _uses_log_scale(panels: Sequence[Panel]) -> bool:
     return bool(values.size and values.min() > 0 and values.max() / values.min() > 100)
 
 
+LEGEND_INSIDE_LINES = 6
+"""A panel with more lines puts its legend beside the axes, where it hides none of them."""
+
+
 def draw_panels(
     panels: Sequence[Panel], n_columns: int, xlabel: str, ylabel: str, log_y: bool = False, integer_x: bool = False
 ) -> Figure:
@@ -327,7 +334,7 @@ def draw_panels(
                 axis.xaxis.set_major_locator(MaxNLocator(integer=True))
             if log_y:
                 axis.set_yscale("log")
-            if panel.lines and integer_x:
+            if panel.lines and integer_x and len(panel.lines) <= LEGEND_INSIDE_LINES:
                 axis.legend(fontsize="x-small", loc="best")
             elif panel.lines:  # long training curves: "best" is slow to place, so beside the axes
                 axis.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))

@@ -99,6 +99,11 @@ class Contents:
     """Links to the report's sections."""
 
     sections: tuple[str, ...]
+    levels: tuple[int, ...] = ()
+    """Heading level of each section (2 when empty): deeper ones are indented under theirs."""
+
+    def indents(self) -> tuple[int, ...]:
+        return tuple(level - 2 for level in self.levels) if self.levels else (0,) * len(self.sections)
 
 
 Block = Heading | Text | Items | Command | TableBlock | FigureBlock | Contents
@@ -120,7 +125,12 @@ def to_markdown(blocks: Sequence[Block]) -> str:
         elif isinstance(block, Command):
             parts.append(f"    {block.text}\n")
         elif isinstance(block, Contents):
-            parts.append("".join(f"- [{section}](#{_anchor(section)})\n" for section in block.sections))
+            parts.append(
+                "".join(
+                    f"{'  ' * indent}- [{section}](#{_anchor(section)})\n"
+                    for section, indent in zip(block.sections, block.indents(), strict=True)
+                )
+            )
         elif isinstance(block, TableBlock):
             parts.append(
                 f"*{block.table.caption}* (`tables/{block.table.name}.csv`, `.tex`)\n\n{block.table.markdown()}"
@@ -147,10 +157,13 @@ pre { background: #f4f6f8; padding: .6em; overflow-x: auto; }
 
 
 def to_html(blocks: Sequence[Block], title: str) -> str:
+    from benchmarks import summary  # it builds report blocks: imported here, not at the top
+
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en">',
-        f'<head><meta charset="utf-8"><title>{html.escape(title)}</title><style>{HTML_STYLE}</style></head>',
+        f'<head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+        f"<style>{HTML_STYLE}{summary.verdict_style()}</style></head>",
         "<body>",
     ]
     for block in blocks:
@@ -164,14 +177,12 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
             parts.append(f"<pre>{html.escape(block.text)}</pre>")
         elif isinstance(block, Contents):
             links = "".join(
-                f'<li><a href="#{_anchor(section)}">{html.escape(section)}</a></li>' for section in block.sections
+                f'<li class="level-{indent}"><a href="#{_anchor(section)}">{html.escape(section)}</a></li>'
+                for section, indent in zip(block.sections, block.indents(), strict=True)
             )
-            parts.append(f"<ul>{links}</ul>")
+            parts.append(f'<nav><ul class="contents">{links}</ul></nav>')
         elif isinstance(block, TableBlock):
-            parts.append(
-                f'<p class="caption">{html.escape(block.table.caption)}</p>'
-                f'<div class="table">{block.table.html()}</div>'
-            )
+            parts.append(summary.table_html(block.table))  # verdicts coloured, long tables folded
         else:
             data = base64.b64encode(block.png).decode("ascii")
             parts.append(
@@ -532,6 +543,11 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
         blocks.append(
             Text(f"The results also hold profile(s) {', '.join(stored.other_profiles)}: rebuild with --profile NAME.")
         )
+    summary_part, summary_tables, summary_files = summary.summary_blocks(
+        stored.tables, stored.arms, stored.dataset, stored.profile, claim_results, len(failures)
+    )
+    blocks += summary_part
+    files.update(summary_files)
     blocks += [Heading(2, "Claims"), Text("Verdict rules (stated once):"), Items(tuple(tables.verdict_rules_text()))]
     blocks += [TableBlock(table) for table in claim_tables]
     blocks += failure_blocks
@@ -593,11 +609,17 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     blocks.append(Heading(2, "Every stored configuration"))
     blocks += [TableBlock(table) for table in board_tables if table.name.startswith("configurations_")]
 
-    sections = tuple(block.text for block in blocks if isinstance(block, Heading) and block.level == 2)
-    blocks.insert(
-        next(i for i, block in enumerate(blocks) if isinstance(block, Heading) and block.level == 2), Contents(sections)
+    headings = [block for block in blocks if isinstance(block, Heading) and 2 <= block.level <= 4]
+    contents = Contents(tuple(h.text for h in headings), tuple(h.level for h in headings))
+    blocks.insert(  # after the summary: the answer first, then where everything is
+        next(
+            i
+            for i, block in enumerate(blocks)
+            if isinstance(block, Heading) and block.level == 2 and block.text != summary.SUMMARY_HEADING
+        ),
+        contents,
     )
-    made += failure_tables
+    made += failure_tables + summary_tables
     made += claim_tables + board_tables + data_tables + method_tables + protocol + [deviations, *provenance, cost]
     if scheduling:
         made.append(scheduling)

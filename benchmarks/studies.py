@@ -264,6 +264,18 @@ STUDIES: dict[str, Study] = {
 }
 
 
+READABLE_PREFIXES = {"sb3": "SB3"}
+"""Methods that no study names whose label is a prefix and their variant (``sb3/td3`` reads "SB3 TD3")."""
+
+
+def readable_label(method: str, variant: str) -> str:
+    """The label of a method that no study names, in figures and tables: "SB3 TD3" for ``sb3/td3``,
+    else the method's registered name."""
+    if method in READABLE_PREFIXES:
+        return f"{READABLE_PREFIXES[method]} {variant.upper()}"
+    return method
+
+
 class StudyUnavailable(ConfigError):
     """A study needs a method (or variant) that is not registered yet."""
 
@@ -304,5 +316,6 @@ def resolve(study: Study) -> tuple[ResolvedEntry, ...]:
         named = methods_named_by_studies()
         for name in sorted(set(methods.METHOD_MODULES) - named):
             method = catalog.get_entry(name)
-            resolved.append(ResolvedEntry(name, method.default_variant, name, "", method.cheats))
+            label = readable_label(name, method.default_variant)
+            resolved.append(ResolvedEntry(name, method.default_variant, label, "", method.cheats))
     return tuple(resolved)

@@ -1,19 +1,28 @@
-"""The parts of the report built from the verdicts' inputs: failed runs (and, below, the summary).
+"""The report's answer first: the summary at its top, the failed runs, and the HTML's coloured
+verdicts and folded long tables.
 
-Functions here return report blocks (:mod:`benchmarks.report`'s Heading, Text, TableBlock, ...)
-and tables; ``report.build_document`` places them. They read the stored results only through the
-objects the report already holds.
+Functions here return report blocks (:mod:`benchmarks.report`'s Heading, Text, TableBlock, ...),
+tables and figure files; ``report.build_document`` places them. They read the stored results only
+through the objects the report already holds. The summary's findings are computed from the runs
+(never written by hand): each number with its 95% Welch CI, as the claims use.
 """
 
 from __future__ import annotations
 
+import html
+import re
 from collections.abc import Sequence
+from dataclasses import dataclass
 
+import numpy as np
 import pandas as pd
 
-from benchmarks import results
-from benchmarks.report import Block, Heading, TableBlock, Text
-from benchmarks.tables import Table
+from benchmarks import catalog, figures, results, stats
+from benchmarks.claims import Accuracy, ClaimResult, ResultTables, budget_percent
+from benchmarks.report import Block, FigureBlock, Heading, Items, TableBlock, Text
+from benchmarks.stats import Verdict
+from benchmarks.studies import CROSS, STUDIES, ResolvedEntry, Study
+from benchmarks.tables import Table, interval
 
 FAILED_RUNS_HEADING = "Failed runs"
 
@@ -64,3 +73,225 @@ def failed_run_blocks(failures: Sequence[results.RunFailureRecord]) -> tuple[lis
         "Rerun the same python -m benchmarks.replicate command to retry them."
     )
     return [Heading(2, FAILED_RUNS_HEADING), text, TableBlock(table)], [table]
+
+
+# The summary at the top of the report ------------------------------------------------------------------
+SUMMARY_HEADING = "Summary"
+HEADLINE = Study(
+    "headline",
+    CROSS,
+    "",
+    "Accuracy against the number of planned moves of every method and baseline (the oracle, which cheats, dashed)",
+    "accuracy",
+    STUDIES["leaderboard"].entries,
+    open_to_new_methods=True,
+    needs_every_entry=False,
+)
+"""The headline figure: the leaderboard's entries (every method and baseline) against k."""
+PAPER_OF_FIGURE = {"TD3-VTM": "TD3-VTM", "PPO-DE": "PPO-DE", "E-TRPO": "E-TRPO"}
+"""A claim's paper, from the first word of its figure ("PPO-DE Fig. 9")."""
+VERDICT_ORDER = (
+    Verdict.HOLDS,
+    Verdict.FAILS,
+    Verdict.INCONCLUSIVE,
+    Verdict.BUDGET_TOO_SMALL,
+    Verdict.FAILED_RUN,
+    Verdict.NOT_RUN,
+)
+PRIMARY = Accuracy(1, None)
+"""The statistic of every finding: the mean accuracy over k = 1..T (the claims' primary statistic)."""
+
+
+def verdict_counts(claim_results: Sequence[ClaimResult]) -> Table:
+    """Claims per paper and verdict (a claim on two arms counts twice)."""
+    rows = []
+    papers = list(dict.fromkeys(PAPER_OF_FIGURE.get(r.claim.figure.split(" ", 1)[0], "other") for r in claim_results))
+    for paper in papers:
+        chosen = [r for r in claim_results if PAPER_OF_FIGURE.get(r.claim.figure.split(" ", 1)[0], "other") == paper]
+        row = {"paper": paper, "claims": str(len(chosen))}
+        row.update({str(v): str(sum(r.verdict is v for r in chosen)) for v in VERDICT_ORDER})
+        rows.append(row)
+    columns = ["paper", "claims", *(str(v) for v in VERDICT_ORDER)]
+    return Table("verdict_counts", "Verdicts per paper (one per claim and arm)", pd.DataFrame(rows, columns=columns))
+
+
+@dataclass(frozen=True)
+class Measured:
+    """One configuration's mean accuracy over k = 1..T per seed, on one arm."""
+
+    entry: ResolvedEntry
+    values: np.ndarray
+    at_t: np.ndarray
+    """Accuracy at k = T per seed."""
+    horizon: int
+
+
+def _measure(tables: ResultTables, entries: Sequence[ResolvedEntry], arm: str) -> list[Measured]:
+    stored = [(entry, tables.runs_of(entry, arm)) for entry in entries]
+    stored = [(entry, runs) for entry, runs in stored if not runs.empty]
+    if not stored:
+        return []
+    horizon = int(min(runs["k"].max() for _, runs in stored))
+    return [
+        Measured(
+            entry,
+            PRIMARY.per_seed(tables, entry, arm, horizon)[0],
+            Accuracy(None, None).per_seed(tables, entry, arm, horizon)[0],
+            horizon,
+        )
+        for entry, _ in stored
+    ]
+
+
+def _difference(a: np.ndarray, b: np.ndarray) -> str:
+    estimate = stats.contrast([a, b], [1.0, -1.0])
+    ci = interval(estimate.ci_low, estimate.ci_high)
+    return f"{estimate.value:+.3f} (95% CI {ci})"
+
+
+def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[ClaimResult]) -> list[str]:
+    """Three to five sentences computed from the results: which learned planners beat random and by
+    how much, how far the best is from the oracle, what planning adds over the first view, and what
+    the claims say (never hard-coded: each number comes from the stored runs, with its Welch CI)."""
+    entries = figures.study_entries(HEADLINE)
+    lines: list[str] = []
+    for arm in arms:
+        measured = {m.entry.method: m for m in _measure(tables, entries, arm)}
+        if not measured:
+            continue
+        horizon = next(iter(measured.values())).horizon
+        where = f"{arm} arm, mean accuracy over k = 1..{horizon}"
+        learned = [
+            m
+            for m in measured.values()
+            if catalog.is_available(m.entry.method) and not catalog.get_entry(m.entry.method).baseline
+        ]
+        random = measured.get("random")
+        if random is not None and learned:
+            beating = []
+            for m in learned:
+                estimate = stats.contrast([m.values, random.values], [1.0, -1.0])
+                if estimate.ci_low > 0:
+                    beating.append(m.entry.label)
+            best = max(learned, key=lambda m: m.values.mean())
+            named = f": {', '.join(beating)}" if beating else ""
+            lines.append(
+                f"{where}: {len(beating)} of {len(learned)} learned planners beat uniform random moves (95% Welch CI "
+                f"of the difference above 0{named}); the best, {best.entry.label}, "
+                f"scores {best.values.mean():.3f} against random's {random.values.mean():.3f}: "
+                f"{_difference(best.values, random.values)}."
+            )
+        honest = [m for m in measured.values() if not m.entry.cheats]
+        oracle = next((m for m in measured.values() if m.entry.cheats), None)
+        if oracle is not None and honest:
+            best = max(honest, key=lambda m: m.at_t.mean())
+            lines.append(
+                f"{arm} arm, accuracy at k = {horizon}: the best configuration, {best.entry.label} "
+                f"({best.at_t.mean():.3f}), is {_difference(oracle.at_t, best.at_t).replace('+', '', 1)} below the "
+                f"oracle ({oracle.at_t.mean():.3f}), which peeks at the true object."
+            )
+        single = measured.get("single_view")
+        if single is not None and random is not None:
+            lines.append(
+                f"{arm} arm: {horizon} random moves add {_difference(random.at_t, single.at_t)} accuracy over the "
+                f"first view alone ({single.at_t.mean():.3f} to {random.at_t.mean():.3f})."
+            )
+    if claim_results:
+        counts = {v: sum(r.verdict is v for r in claim_results) for v in VERDICT_ORDER}
+        told = ", ".join(f"{n} {v}" for v, n in counts.items() if n)
+        fractions = [r.budget_fraction for r in claim_results if r.budget_fraction is not None]
+        budget = (
+            f"; the runs had {_span(budget_percent(min(fractions)), budget_percent(max(fractions)))} of their papers' "
+            "training budgets"
+            if fractions
+            else ""
+        )
+        lines.append(f"Claims (per claim and arm): {told}{budget}.")
+    return lines[:5]
+
+
+def _span(low: object, high: object) -> str:
+    return str(low) if low == high else f"{low}-{high}"
+
+
+def summary_blocks(
+    tables: ResultTables,
+    arms: Sequence[str],
+    dataset: str,
+    profile: str,
+    claim_results: Sequence[ClaimResult],
+    n_failed: int,
+) -> tuple[list[Block], list[Table], dict[str, bytes]]:
+    """The summary at the top of the report: what was run, the headline figure, the verdict counts
+    per paper and the findings; with its tables and the headline figure's files."""
+    runs = tables.runs
+    seeds = sorted(set(runs["seed"]))
+    per_configuration = (
+        runs.drop_duplicates(["method", "variant", "arm", "seed"]).groupby(["method", "variant", "arm"]).size()
+    )
+    blocks: list[Block] = [
+        Heading(2, SUMMARY_HEADING),
+        Text(
+            f"Data set {dataset}, profile {profile}, arms {', '.join(arms)}; seeds {seeds[0]}..{seeds[-1]} "
+            f"({_span(per_configuration.min(), per_configuration.max())} per configuration). "
+            + (f"{n_failed} run(s) failed: see Failed runs." if n_failed else "No run failed.")
+        ),
+    ]
+    files: dict[str, bytes] = {}
+    headline = figures.study_figure(HEADLINE, tables, arms)
+    if headline.png is not None:
+        files = {f"figures/{HEADLINE.name}.png": headline.png, f"figures/{HEADLINE.name}.svg": headline.svg}
+        caption = f"{HEADLINE.title}. {figures.BAND_NOTE}"
+        if headline.missing:
+            caption += f" Not run: {'; '.join(headline.missing)}."
+        blocks.append(FigureBlock(HEADLINE.name, caption, headline.png))
+    counts = verdict_counts(claim_results)
+    blocks += [TableBlock(counts), Items(tuple(findings(tables, arms, claim_results)))]
+    return blocks, [counts], files
+
+
+# HTML finishing: coloured verdicts, folded long tables ------------------------------------------------
+VERDICT_COLOURS = {
+    Verdict.HOLDS: "#d8f0d8",
+    Verdict.FAILS: "#f6d5d5",
+    Verdict.INCONCLUSIVE: "#fbf0c8",
+    Verdict.BUDGET_TOO_SMALL: "#e3e3f6",
+    Verdict.FAILED_RUN: "#f3c6a5",
+    Verdict.NOT_RUN: "#ececec",
+}
+FOLD_ROWS = 25
+"""Tables with more rows than this are folded behind their caption in the HTML (``<details>``)."""
+
+
+def verdict_class(verdict: Verdict) -> str:
+    return "v-" + str(verdict).replace(" ", "-")
+
+
+def verdict_style() -> str:
+    """CSS of the coloured verdict cells."""
+    return (
+        "".join(
+            f"td.{verdict_class(v)} {{ background: {colour}; font-weight: bold; }}\n"
+            for v, colour in VERDICT_COLOURS.items()
+        )
+        + "details > summary { cursor: pointer; color: #124; margin: .3em 0; }\n"
+        + ".contents .level-1 { margin-left: 1.5em; } .contents .level-2 { margin-left: 3em; font-size: .92em; }\n"
+    )
+
+
+_VERDICT_CELL = re.compile("<td>(" + "|".join(re.escape(html.escape(str(v))) for v in VERDICT_ORDER) + ")</td>")
+
+
+def table_html(table: Table) -> str:
+    """A table's HTML with its verdict cells coloured, folded behind its caption when it is long."""
+    body = _VERDICT_CELL.sub(
+        lambda match: f'<td class="{verdict_class(Verdict(html.unescape(match[1])))}">{match[1]}</td>', table.html()
+    )
+    caption = html.escape(table.caption)
+    rows = len(table.display)
+    if rows > FOLD_ROWS:
+        return (
+            f'<details><summary class="caption">{caption} ({rows} rows: click to open)</summary>'
+            f'<div class="table">{body}</div></details>'
+        )
+    return f'<p class="caption">{caption}</p><div class="table">{body}</div>'

@@ -1,4 +1,4 @@
-"""The claims of DESIGN.md section 6 evaluated on constructed results."""
+"""The claims of the three papers evaluated on constructed results."""
 
 from __future__ import annotations
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import base64
 import io
 import json
+from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
@@ -369,3 +371,75 @@ def test_mixed_evaluation_protocols_are_refused(tmp_path, capsys):
     status, err = run_cli(["--results", str(tmp_path / "res"), "--out", str(tmp_path / "out")], capsys)
     assert status == 2 and err.count("\n") == 1 and "mix 2 evaluation protocols" in err and "eval.boundary" in err
     assert not (tmp_path / "out").exists()
+
+
+class PageParser(HTMLParser):
+    """The ids, in-page links, images and tables (with their body rows) of an HTML page."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.ids: list[str] = []
+        self.links: list[str] = []
+        self.images: list[str] = []
+        self.table_rows: list[int] = []
+        self.verdict_cells: list[str] = []
+        self._in_body = False
+
+    def handle_starttag(self, tag, attrs):
+        attributes = dict(attrs)
+        if "id" in attributes:
+            self.ids.append(attributes["id"])
+        if tag == "a" and attributes.get("href", "").startswith("#"):
+            self.links.append(attributes["href"][1:])
+        if tag == "img":
+            self.images.append(attributes.get("src", ""))
+        if tag == "table":
+            self.table_rows.append(0)
+        if tag == "tbody":
+            self._in_body = True
+        if tag == "tr" and self._in_body:
+            self.table_rows[-1] += 1
+        if tag == "td" and attributes.get("class", "").startswith("v-"):
+            self.verdict_cells.append(attributes["class"])
+
+    def handle_endtag(self, tag):
+        if tag == "tbody":
+            self._in_body = False
+
+
+def test_html_embeds_every_figure_resolves_every_anchor_and_fills_every_table(stored):
+    _, out = stored
+    page = (out / "report.html").read_text()
+    parser = PageParser()
+    parser.feed(page)
+    drawn = sorted((out / "figures").glob("*.png"))
+    assert len(parser.images) == len(drawn) and len(drawn) >= 6
+    embedded = {
+        base64.b64decode(src.split(",", 1)[1]) for src in parser.images if src.startswith("data:image/png;base64,")
+    }
+    assert embedded == {path.read_bytes() for path in drawn}  # every figure, and nothing else, embedded
+    assert len(parser.ids) == len(set(parser.ids))
+    assert parser.links and set(parser.links) <= set(parser.ids)
+    assert all(rows > 0 for rows in parser.table_rows) and len(parser.table_rows) >= 10
+    assert {"v-holds", "v-failed-run", "v-not-run"} <= set(parser.verdict_cells)
+    assert "<details>" in page and "rows: click to open" in page
+
+
+def test_the_report_opens_with_its_summary(stored):
+    _, out = stored
+    report = (out / "report.md").read_text()
+    assert report.index("## Summary") < report.index("- [Claims](#claims)") < report.index("## Claims")
+    summary = report.split("## Summary", 1)[1].split("\n## ", 1)[0]
+    assert "![headline](figures/headline.png)" in summary
+    assert (out / "figures" / "headline.png").read_bytes()[:4] == b"\x89PNG"
+    counts = read_csv(out, "verdict_counts").set_index("paper")
+    claims = read_csv(out, "claims_summary")
+    assert counts["claims"].sum() == len(claims)
+    assert (
+        counts.loc["TD3-VTM", "holds"] == (claims["claim"].str.startswith("td3") & (claims["verdict"] == "holds")).sum()
+    )
+    # the findings are computed: the oracle's gap at k = T from the synthetic levels
+    oracle = evaluation(0.90, 0.02, 0).query("k == @HORIZON")["accuracy"].iloc[0]
+    best = np.mean([evaluation(0.62, 0.04, s).query("k == @HORIZON")["accuracy"].iloc[0] for s in range(3)])
+    assert f"TD3-VTM ({best:.3f})" in summary and f"oracle ({oracle:.3f})" in summary
+    assert "95% CI" in summary and "Claims (per claim and arm)" in summary
