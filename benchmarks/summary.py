@@ -14,8 +14,11 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import matplotlib
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from benchmarks import catalog, figures, results, stats
 from benchmarks.claims import Accuracy, ClaimResult, ResultTables, budget_percent
@@ -143,6 +146,10 @@ def _measure(tables: ResultTables, entries: Sequence[ResolvedEntry], arm: str) -
     ]
 
 
+def _is_baseline(method: str) -> bool:
+    return method in catalog.BASELINE_NAMES or (catalog.is_available(method) and catalog.get_entry(method).baseline)
+
+
 def _difference(a: np.ndarray, b: np.ndarray) -> str:
     estimate = stats.contrast([a, b], [1.0, -1.0])
     ci = interval(estimate.ci_low, estimate.ci_high)
@@ -156,16 +163,13 @@ def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[
     entries = figures.study_entries(HEADLINE)
     lines: list[str] = []
     for arm in arms:
-        measured = {m.entry.method: m for m in _measure(tables, entries, arm)}
-        if not measured:
+        every = _measure(tables, entries, arm)
+        if not every:
             continue
-        horizon = next(iter(measured.values())).horizon
+        measured = {m.entry.method: m for m in every if _is_baseline(m.entry.method)}  # one entry per baseline
+        horizon = every[0].horizon
         where = f"{arm} arm, mean accuracy over k = 1..{horizon}"
-        learned = [
-            m
-            for m in measured.values()
-            if catalog.is_available(m.entry.method) and not catalog.get_entry(m.entry.method).baseline
-        ]
+        learned = [m for m in every if not _is_baseline(m.entry.method)]
         random = measured.get("random")
         if random is not None and learned:
             beating = []
@@ -181,14 +185,14 @@ def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[
                 f"scores {best.values.mean():.3f} against random's {random.values.mean():.3f}: "
                 f"{_difference(best.values, random.values)}."
             )
-        honest = [m for m in measured.values() if not m.entry.cheats]
-        oracle = next((m for m in measured.values() if m.entry.cheats), None)
+        honest = [m for m in every if not m.entry.cheats]
+        oracle = next((m for m in every if m.entry.cheats), None)
         if oracle is not None and honest:
             best = max(honest, key=lambda m: m.at_t.mean())
             lines.append(
-                f"{arm} arm, accuracy at k = {horizon}: the best configuration, {best.entry.label} "
-                f"({best.at_t.mean():.3f}), is {_difference(oracle.at_t, best.at_t).replace('+', '', 1)} below the "
-                f"oracle ({oracle.at_t.mean():.3f}), which peeks at the true object."
+                f"{arm} arm, accuracy at k = {horizon}: the best configuration is {best.entry.label} with "
+                f"{best.at_t.mean():.3f}, {_difference(oracle.at_t, best.at_t).replace('+', '', 1)} below the "
+                f"oracle's {oracle.at_t.mean():.3f} (the oracle peeks at the true object: an upper bound, not a rival)."
             )
         single = measured.get("single_view")
         if single is not None and random is not None:
@@ -208,6 +212,43 @@ def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[
         )
         lines.append(f"Claims (per claim and arm): {told}{budget}.")
     return lines[:5]
+
+
+def headline_figure(panels: Sequence[figures.Panel]) -> Figure:
+    """Accuracy against k, one wide panel per arm: every line's mean with a light CI band, the
+    cheating oracle dashed grey, the legend beside the axes where it hides no line."""
+    with matplotlib.rc_context(figures.STYLE):
+        figure = Figure(figsize=(9.0, 4.2 * len(panels)), layout="constrained")
+        axes = figure.subplots(len(panels), 1, squeeze=False)[:, 0]
+        for axis, panel in zip(axes, panels, strict=True):
+            index = 0
+            for line in panel.lines:
+                b = line.band
+                if line.cheats:
+                    color, style, marker = figures.CHEAT_COLOR, "--", None
+                else:
+                    color = figures.COLORS[index % len(figures.COLORS)]
+                    style = ("-", "-.", ":")[(index // len(figures.COLORS)) % 3]  # dashed is the oracle's
+                    marker = figures.MARKERS[index % len(figures.MARKERS)]
+                    index += 1
+                axis.plot(
+                    b.x,
+                    b.mean,
+                    color=color,
+                    linestyle=style,
+                    marker=marker,
+                    markersize=4,
+                    linewidth=1.8,
+                    label=f"{line.label} (n={b.n_seeds})",
+                )
+                if b.n_seeds > 1:
+                    axis.fill_between(b.x, b.ci_low, b.ci_high, color=color, alpha=0.12, linewidth=0)
+            axis.set_title(panel.title)
+            axis.set_xlabel("planned moves k (k = 0: the first view alone)")
+            axis.set_ylabel("recognition accuracy")
+            axis.xaxis.set_major_locator(MaxNLocator(integer=True))
+            axis.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return figure
 
 
 def _span(low: object, high: object) -> str:
@@ -238,13 +279,21 @@ def summary_blocks(
         ),
     ]
     files: dict[str, bytes] = {}
-    headline = figures.study_figure(HEADLINE, tables, arms)
-    if headline.png is not None:
-        files = {f"figures/{HEADLINE.name}.png": headline.png, f"figures/{HEADLINE.name}.svg": headline.svg}
-        caption = f"{HEADLINE.title}. {figures.BAND_NOTE}"
-        if headline.missing:
-            caption += f" Not run: {'; '.join(headline.missing)}."
-        blocks.append(FigureBlock(HEADLINE.name, caption, headline.png))
+    panels, data, missing = figures.per_k_panels(HEADLINE, tables, arms, "accuracy")
+    if any(panel.lines for panel in panels):
+        png, svg = figures.render(headline_figure([panel for panel in panels if panel.lines]))
+        files = {
+            f"figures/{HEADLINE.name}.png": png,
+            f"figures/{HEADLINE.name}.svg": svg,
+            f"figures/{HEADLINE.name}.csv": data.to_csv(index=False, lineterminator="\n", float_format="%.6g").encode(),
+        }
+        caption = (
+            f"{HEADLINE.title}. Lines: mean over seeds; bands: 95% bootstrap CI of the mean (the per-figure plots "
+            "below also show the std over seeds)."
+        )
+        if missing:
+            caption += f" Not run: {'; '.join(dict.fromkeys(missing))}."
+        blocks.append(FigureBlock(HEADLINE.name, caption, png))
     counts = verdict_counts(claim_results)
     blocks += [TableBlock(counts), Items(tuple(findings(tables, arms, claim_results)))]
     return blocks, [counts], files

@@ -441,5 +441,5 @@ def test_the_report_opens_with_its_summary(stored):
     # the findings are computed: the oracle's gap at k = T from the synthetic levels
     oracle = evaluation(0.90, 0.02, 0).query("k == @HORIZON")["accuracy"].iloc[0]
     best = np.mean([evaluation(0.62, 0.04, s).query("k == @HORIZON")["accuracy"].iloc[0] for s in range(3)])
-    assert f"TD3-VTM ({best:.3f})" in summary and f"oracle ({oracle:.3f})" in summary
+    assert f"TD3-VTM with {best:.3f}" in summary and f"oracle's {oracle:.3f}" in summary
     assert "95% CI" in summary and "Claims (per claim and arm)" in summary

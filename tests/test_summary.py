@@ -1,0 +1,75 @@
+"""The report's summary: findings computed from the runs, verdict counts, coloured and folded tables."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from benchmarks import stats, summary
+from benchmarks.claims import ResultTables, evaluate_claims
+from benchmarks.stats import Verdict
+from benchmarks.tables import Table
+
+HORIZON = 3
+LEVELS = {
+    ("td3_vtm", "ours"): [0.80, 0.82, 0.81],
+    ("dql", "original"): [0.60, 0.62, 0.61],
+    ("random", "default"): [0.70, 0.71, 0.69],
+    ("single_view", "default"): [0.40, 0.40, 0.40],
+    ("oracle", "default"): [0.95, 0.96, 0.97],
+}
+
+
+def tables() -> ResultTables:
+    """Runs whose accuracy is 0.4 at k = 0 and their level at k >= 1 (single view: 0.4 throughout)."""
+    rows = [
+        {"method": m, "variant": v, "arm": "left", "seed": seed, "k": k, "accuracy": 0.4 if k == 0 else level}
+        for (m, v), levels in LEVELS.items()
+        for seed, level in enumerate(levels)
+        for k in range(HORIZON + 1)
+    ]
+    curves = pd.DataFrame(columns=["method", "variant", "arm", "seed", "step", "metric", "value"])
+    return ResultTables.from_long(pd.DataFrame(rows), curves)
+
+
+def test_findings_are_computed_from_the_runs():
+    results = tables()
+    lines = summary.findings(results, ["left"], evaluate_claims(results))
+    assert 3 <= len(lines) <= 5
+    difference = stats.contrast(
+        [np.array(LEVELS[("td3_vtm", "ours")]), np.array(LEVELS[("random", "default")])], [1, -1]
+    )
+    assert lines[0].startswith("left arm, mean accuracy over k = 1..3: 1 of 2 learned planners beat uniform random")
+    assert ": TD3-VTM)" in lines[0] and f"{difference.value:+.3f} (95% CI [{difference.ci_low:.3f}, " in lines[0]
+    assert "the best configuration is TD3-VTM with 0.810" in lines[1] and "oracle's 0.960" in lines[1]
+    assert "3 random moves add +0.300" in lines[2]
+    assert lines[-1].startswith("Claims (per claim and arm): ")
+
+
+def test_verdict_counts_per_paper():
+    results = evaluate_claims(tables())
+    counts = summary.verdict_counts(results).display.set_index("paper")
+    assert list(counts.index) == ["TD3-VTM", "PPO-DE", "E-TRPO"]
+    assert counts["claims"].astype(int).sum() == len(results)
+    assert counts.loc["PPO-DE", "not run"] == str(sum(r.claim.figure.startswith("PPO-DE") for r in results))
+
+
+def test_tables_colour_their_verdicts_and_fold_when_long():
+    short = Table("t", "A caption", pd.DataFrame({"verdict": ["holds", "budget too small", "holdsx"]}))
+    page = summary.table_html(short)
+    assert '<td class="v-holds">holds</td>' in page and '<td class="v-budget-too-small">' in page
+    assert "<td>holdsx</td>" in page and "<details>" not in page
+    long = Table("t", "Long", pd.DataFrame({"verdict": ["fails"] * (summary.FOLD_ROWS + 1)}))
+    folded = summary.table_html(long)
+    assert folded.startswith("<details><summary") and f"({summary.FOLD_ROWS + 1} rows" in folded
+    for verdict in Verdict:
+        assert f"td.{summary.verdict_class(verdict)}" in summary.verdict_style()
+
+
+def test_methods_no_study_names_get_readable_labels():
+    from benchmarks import figures
+    from benchmarks.studies import STUDIES, readable_label, resolve
+
+    assert readable_label("sb3", "td3") == "SB3 TD3" and readable_label("cem_linear", "default") == "cem_linear"
+    for entries in (resolve(STUDIES["leaderboard"]), figures.study_entries(STUDIES["leaderboard"])):
+        assert {entry.method: entry.label for entry in entries}["sb3"] == "SB3 TD3"
