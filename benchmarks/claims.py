@@ -336,7 +336,7 @@ OURS_K = {k: _g("td3_vtm", f"ours-K{k}", f"Ours(K={k})") for k in ("1e4", "1e5",
 WO_BC_K = {k: _g("td3_vtm", f"woBC-K{k}", f"woBC(K={k})") for k in ("1e4", "1e5", "1e6")}
 PPO_DE = _g("ppo_de", "full", "PPO-DE")
 PPO_ABLATIONS = tuple(
-    _g("ppo_de", variant, variant)
+    _g("ppo_de", variant, variant.replace("sigma", "σ").replace("=", " = "))  # as fig. 7 writes them
     for variant in ("BL(sigma=0.1)", "BL(sigma=100)", "BL+SSDN", "BL+SSDN+ER(c=0.03)", "BL+SSDN+ER(c=0.3)")
 )
 PPO_ER_03 = PPO_ABLATIONS[-1]

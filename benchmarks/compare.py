@@ -20,7 +20,7 @@ from pathlib import Path
 import pandas as pd
 
 from aorbench.errors import AorError, cli_entry
-from benchmarks.claims import evaluate_claims
+from benchmarks.claims import budget_fractions, evaluate_claims
 from benchmarks.report import StoredResults, configuration_entries, read_results
 from benchmarks.tables import Table, interval, leaderboard, number
 
@@ -74,8 +74,14 @@ def compare(reference: StoredResults, change: StoredResults) -> Comparison:
             "B outside A's CI": ["yes" if flag else "no" for flag in outside],
         }
     )
-    verdicts_a = {(r.claim.id, r.arm): r.verdict.value for r in evaluate_claims(reference.tables)}
-    verdicts_b = {(r.claim.id, r.arm): r.verdict.value for r in evaluate_claims(change.tables)}
+    verdicts_a = {
+        (r.claim.id, r.arm): r.verdict.value
+        for r in evaluate_claims(reference.tables, budgets=budget_fractions(reference.configs))
+    }
+    verdicts_b = {
+        (r.claim.id, r.arm): r.verdict.value
+        for r in evaluate_claims(change.tables, budgets=budget_fractions(change.configs))
+    }
     shared = [key for key in verdicts_a if key in verdicts_b]
     claims = pd.DataFrame(
         {
