@@ -43,7 +43,7 @@ from aorbench.tracks import TrackSet
 from benchmarks import catalog, results
 from benchmarks.profiles import PROFILES
 from benchmarks.reporting import figures, tables
-from benchmarks.reporting.claims import evaluate_claims
+from benchmarks.reporting.claims import budget_fractions, evaluate_claims
 from benchmarks.reporting.figures import FigureOutput
 from benchmarks.reporting.tables import Table
 from benchmarks.results import StoredResults
@@ -98,6 +98,11 @@ class Contents:
     """Links to the report's sections."""
 
     sections: tuple[str, ...]
+    levels: tuple[int, ...] = ()
+    """Heading level of each section (2 when empty): deeper ones are indented under theirs."""
+
+    def indents(self) -> tuple[int, ...]:
+        return tuple(level - 2 for level in self.levels) if self.levels else (0,) * len(self.sections)
 
 
 Block = Heading | Text | Items | Command | TableBlock | FigureBlock | Contents
@@ -119,7 +124,12 @@ def to_markdown(blocks: Sequence[Block]) -> str:
         elif isinstance(block, Command):
             parts.append(f"    {block.text}\n")
         elif isinstance(block, Contents):
-            parts.append("".join(f"- [{section}](#{_anchor(section)})\n" for section in block.sections))
+            parts.append(
+                "".join(
+                    f"{'  ' * indent}- [{section}](#{_anchor(section)})\n"
+                    for section, indent in zip(block.sections, block.indents(), strict=True)
+                )
+            )
         elif isinstance(block, TableBlock):
             parts.append(
                 f"*{block.table.caption}* (`tables/{block.table.name}.csv`, `.tex`)\n\n{block.table.markdown()}"
@@ -146,10 +156,13 @@ pre { background: #f4f6f8; padding: .6em; overflow-x: auto; }
 
 
 def to_html(blocks: Sequence[Block], title: str) -> str:
+    from benchmarks.reporting import summary  # it builds report blocks: imported here, not at the top
+
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en">',
-        f'<head><meta charset="utf-8"><title>{html.escape(title)}</title><style>{HTML_STYLE}</style></head>',
+        f'<head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+        f"<style>{HTML_STYLE}{summary.verdict_style()}</style></head>",
         "<body>",
     ]
     for block in blocks:
@@ -163,14 +176,12 @@ def to_html(blocks: Sequence[Block], title: str) -> str:
             parts.append(f"<pre>{html.escape(block.text)}</pre>")
         elif isinstance(block, Contents):
             links = "".join(
-                f'<li><a href="#{_anchor(section)}">{html.escape(section)}</a></li>' for section in block.sections
+                f'<li class="level-{indent}"><a href="#{_anchor(section)}">{html.escape(section)}</a></li>'
+                for section, indent in zip(block.sections, block.indents(), strict=True)
             )
-            parts.append(f"<ul>{links}</ul>")
+            parts.append(f'<nav><ul class="contents">{links}</ul></nav>')
         elif isinstance(block, TableBlock):
-            parts.append(
-                f'<p class="caption">{html.escape(block.table.caption)}</p>'
-                f'<div class="table">{block.table.html()}</div>'
-            )
+            parts.append(summary.table_html(block.table))  # verdicts coloured, long tables folded
         else:
             data = base64.b64encode(block.png).decode("ascii")
             parts.append(
@@ -375,8 +386,17 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     dataset, why = find_dataset(stored.dataset_hash, germs_dir)
     files: dict[str, bytes] = {}
 
-    claim_results = evaluate_claims(stored.tables)
+    from benchmarks.reporting import summary  # it builds report blocks: imported here, not at the top
+
+    results.require_one_protocol(stored.configs, where=str(stored.runs_root))
+    failures = summary.relevant_failures(
+        results.read_failures(stored.results_folder, stored.runs_root), stored.dataset_hash, stored.profile
+    )
+    claim_results = evaluate_claims(
+        stored.tables, budgets=budget_fractions(stored.configs), failed=summary.failed_configurations(failures)
+    )
     claim_tables = [tables.claims_summary(claim_results), tables.claims_details(claim_results)]
+    failure_blocks, _failure_tables = summary.failed_run_blocks(failures)
     board_tables, board_missing = leaderboard_tables(stored)
     outputs = study_figures(stored, dataset, why)
     for output in outputs:
@@ -409,8 +429,14 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
         blocks.append(
             Text(f"The results also hold profile(s) {', '.join(stored.other_profiles)}: rebuild with --profile NAME.")
         )
+    summary_part, _summary_tables, summary_files = summary.summary_blocks(
+        stored.tables, stored.arms, stored.dataset, stored.profile, claim_results, len(failures)
+    )
+    blocks += summary_part
+    files.update(summary_files)
     blocks += [Heading(2, "Claims"), Text("Verdict rules (stated once):"), Items(tuple(tables.verdict_rules_text()))]
     blocks += [TableBlock(table) for table in claim_tables]
+    blocks += failure_blocks
 
     blocks += [
         Heading(2, "Leaderboard"),
@@ -469,9 +495,15 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     blocks.append(Heading(2, "Every stored configuration"))
     blocks += [TableBlock(table) for table in board_tables if table.name.startswith("configurations_")]
 
-    sections = tuple(block.text for block in blocks if isinstance(block, Heading) and block.level == 2)
-    blocks.insert(
-        next(i for i, block in enumerate(blocks) if isinstance(block, Heading) and block.level == 2), Contents(sections)
+    headings = [block for block in blocks if isinstance(block, Heading) and 2 <= block.level <= 4]
+    contents = Contents(tuple(h.text for h in headings), tuple(h.level for h in headings))
+    blocks.insert(  # after the summary: the answer first, then where everything is
+        next(
+            i
+            for i, block in enumerate(blocks)
+            if isinstance(block, Heading) and block.level == 2 and block.text != summary.SUMMARY_HEADING
+        ),
+        contents,
     )
     # Every table shown is written as files, and only those: one list, read off the document.
     for table in (block.table for block in blocks if isinstance(block, TableBlock)):
@@ -540,4 +572,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks import report  # run as the imported module: one set of block classes (benchmarks.reporting.summary)
+
+    sys.exit(report.main())

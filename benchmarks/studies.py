@@ -207,7 +207,7 @@ STUDIES: dict[str, Study] = {
                 Entry("ppo_de", "full", "Ours (PPO-DE)"),
                 Entry("etrpo", None, "E-TRPO"),
                 Entry("dql", None, "DQL"),
-                Entry("random", None, "Random"),
+                Entry("random_discrete", None, "Random (discrete)"),  # the paper's: uniform over its 10 moves
                 Entry("sequential", None, "Sequential"),
             ),
             open_to_new_methods=True,
@@ -263,6 +263,18 @@ STUDIES: dict[str, Study] = {
 }
 
 
+READABLE_PREFIXES = {"sb3": "SB3"}
+"""Methods that no study names whose label is a prefix and their variant (``sb3/td3`` reads "SB3 TD3")."""
+
+
+def readable_label(method: str, variant: str) -> str:
+    """The label of a method that no study names, in figures and tables: "SB3 TD3" for ``sb3/td3``,
+    else the method's registered name."""
+    if method in READABLE_PREFIXES:
+        return f"{READABLE_PREFIXES[method]} {variant.upper()}"
+    return method
+
+
 class StudyUnavailable(ConfigError):
     """A study needs a method (or variant) that is not registered yet."""
 
@@ -303,5 +315,6 @@ def resolve(study: Study) -> tuple[ResolvedEntry, ...]:
         named = methods_named_by_studies()
         for name in sorted(set(catalog.learning_method_names()) - named):
             method = catalog.get_entry(name)
-            resolved.append(ResolvedEntry(name, method.default_variant, name, "", method.cheats))
+            label = readable_label(name, method.default_variant)
+            resolved.append(ResolvedEntry(name, method.default_variant, label, "", method.cheats))
     return tuple(resolved)

@@ -1,0 +1,348 @@
+"""The report's answer first: the summary at its top, the failed runs, and the HTML's coloured
+verdicts and folded long tables.
+
+Functions here return report blocks (:mod:`benchmarks.report`'s Heading, Text, TableBlock, ...),
+tables and figure files; ``report.build_document`` places them. They read the stored results only
+through the objects the report already holds. The summary's findings are computed from the runs
+(never written by hand): each number with its 95% Welch CI, as the claims use.
+"""
+
+from __future__ import annotations
+
+import html
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from benchmarks import catalog, results
+from benchmarks.report import Block, FigureBlock, Heading, Items, TableBlock, Text
+from benchmarks.reporting import figures, stats
+from benchmarks.reporting.claims import Accuracy, ClaimResult, budget_percent
+from benchmarks.reporting.stats import Verdict
+from benchmarks.reporting.tables import Table, interval
+from benchmarks.results import ResultTables
+from benchmarks.studies import CROSS, STUDIES, ResolvedEntry, Study
+
+FAILED_RUNS_HEADING = "Failed runs"
+
+
+def relevant_failures(
+    failures: Sequence[results.RunFailureRecord], dataset_hash: str, profile: str
+) -> list[results.RunFailureRecord]:
+    """The failures of the reported data set and profile (and unreadable logs, which may be)."""
+    return [failure for failure in failures if failure.key.profile == "?" or failure.of(dataset_hash, profile)]
+
+
+def failed_configurations(failures: Sequence[results.RunFailureRecord]) -> dict[tuple[str, str, str], str]:
+    """(method, variant, arm) -> the one-line error of its first failed seed, for evaluate_claims."""
+    failed: dict[tuple[str, str, str], str] = {}
+    for failure in failures:
+        key = failure.key
+        failed.setdefault((key.method, key.variant, key.arm), f"seed {key.seed}: {failure.error}")
+    return failed
+
+
+def failed_runs_table(failures: Sequence[results.RunFailureRecord]) -> Table:
+    rows = [
+        {
+            "method": failure.key.method,
+            "variant": failure.key.variant,
+            "arm": failure.key.arm,
+            "seed": failure.key.seed,
+            "error": failure.error,
+            "traceback": f"{results.FAILURES_SUBFOLDER}/{failure.log.name}",
+        }
+        for failure in failures
+    ]
+    columns = ["method", "variant", "arm", "seed", "error", "traceback"]
+    return Table(
+        "failed_runs",
+        "Runs that failed (the grid retries them on its next call); the claims that need them read failed run",
+        pd.DataFrame(rows, columns=columns),
+    )
+
+
+def failed_run_blocks(failures: Sequence[results.RunFailureRecord]) -> tuple[list[Block], list[Table]]:
+    """The "Failed runs" section: every failed run with its one-line error, or one sentence."""
+    if not failures:
+        return [Heading(2, FAILED_RUNS_HEADING), Text("No run failed.")], []
+    table = failed_runs_table(failures)
+    text = Text(
+        f"{len(failures)} run(s) failed and have not succeeded since; their tracebacks are in the results folder. "
+        "Rerun the same python -m benchmarks.replicate command to retry them."
+    )
+    return [Heading(2, FAILED_RUNS_HEADING), text, TableBlock(table)], [table]
+
+
+# The summary at the top of the report ------------------------------------------------------------------
+SUMMARY_HEADING = "Summary"
+HEADLINE = Study(
+    "headline",
+    CROSS,
+    "",
+    "Accuracy against the number of planned moves of every method and baseline (the oracle, which cheats, dashed)",
+    "accuracy",
+    STUDIES["leaderboard"].entries,
+    open_to_new_methods=True,
+    needs_every_entry=False,
+)
+"""The headline figure: the leaderboard's entries (every method and baseline) against k."""
+PAPER_OF_FIGURE = {"TD3-VTM": "TD3-VTM", "PPO-DE": "PPO-DE", "E-TRPO": "E-TRPO"}
+"""A claim's paper, from the first word of its figure ("PPO-DE Fig. 9")."""
+VERDICT_ORDER = (
+    Verdict.HOLDS,
+    Verdict.FAILS,
+    Verdict.INCONCLUSIVE,
+    Verdict.BUDGET_TOO_SMALL,
+    Verdict.FAILED_RUN,
+    Verdict.NOT_RUN,
+)
+PRIMARY = Accuracy(1, None)
+"""The statistic of every finding: the mean accuracy over k = 1..T (the claims' primary statistic)."""
+
+
+def verdict_counts(claim_results: Sequence[ClaimResult]) -> Table:
+    """Claims per paper and verdict (a claim on two arms counts twice)."""
+    rows = []
+    papers = list(dict.fromkeys(PAPER_OF_FIGURE.get(r.claim.figure.split(" ", 1)[0], "other") for r in claim_results))
+    for paper in papers:
+        chosen = [r for r in claim_results if PAPER_OF_FIGURE.get(r.claim.figure.split(" ", 1)[0], "other") == paper]
+        row = {"paper": paper, "claims": str(len(chosen))}
+        row.update({str(v): str(sum(r.verdict is v for r in chosen)) for v in VERDICT_ORDER})
+        rows.append(row)
+    columns = ["paper", "claims", *(str(v) for v in VERDICT_ORDER)]
+    return Table("verdict_counts", "Verdicts per paper (one per claim and arm)", pd.DataFrame(rows, columns=columns))
+
+
+@dataclass(frozen=True)
+class Measured:
+    """One configuration's mean accuracy over k = 1..T per seed, on one arm."""
+
+    entry: ResolvedEntry
+    values: np.ndarray
+    at_t: np.ndarray
+    """Accuracy at k = T per seed."""
+    horizon: int
+
+
+def _measure(tables: ResultTables, entries: Sequence[ResolvedEntry], arm: str) -> list[Measured]:
+    stored = [(entry, tables.runs_of(entry, arm)) for entry in entries]
+    stored = [(entry, runs) for entry, runs in stored if not runs.empty]
+    if not stored:
+        return []
+    horizon = int(min(runs["k"].max() for _, runs in stored))
+    return [
+        Measured(
+            entry,
+            PRIMARY.per_seed(tables, entry, arm, horizon)[0],
+            Accuracy(None, None).per_seed(tables, entry, arm, horizon)[0],
+            horizon,
+        )
+        for entry, _ in stored
+    ]
+
+
+def _is_baseline(method: str) -> bool:
+    return method in catalog.BASELINE_NAMES or (catalog.is_available(method) and catalog.get_entry(method).baseline)
+
+
+def _difference(a: np.ndarray, b: np.ndarray) -> str:
+    estimate = stats.contrast([a, b], [1.0, -1.0])
+    ci = interval(estimate.ci_low, estimate.ci_high)
+    return f"{estimate.value:+.3f} (95% CI {ci})"
+
+
+def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[ClaimResult]) -> list[str]:
+    """Three to five sentences computed from the results: which learned planners beat random and by
+    how much, how far the best is from the oracle, what planning adds over the first view, and what
+    the claims say (never hard-coded: each number comes from the stored runs, with its Welch CI)."""
+    entries = figures.study_entries(HEADLINE)
+    lines: list[str] = []
+    for arm in arms:
+        every = _measure(tables, entries, arm)
+        if not every:
+            continue
+        measured = {m.entry.method: m for m in every if _is_baseline(m.entry.method)}  # one entry per baseline
+        horizon = every[0].horizon
+        where = f"{arm} arm, mean accuracy over k = 1..{horizon}"
+        learned = [m for m in every if not _is_baseline(m.entry.method)]
+        random = measured.get("random")
+        if random is not None and learned:
+            beating = []
+            for m in learned:
+                estimate = stats.contrast([m.values, random.values], [1.0, -1.0])
+                if estimate.ci_low > 0:
+                    beating.append(m.entry.label)
+            best = max(learned, key=lambda m: m.values.mean())
+            named = f": {', '.join(beating)}" if beating else ""
+            lines.append(
+                f"{where}: {len(beating)} of {len(learned)} learned planners beat uniform random moves (95% Welch CI "
+                f"of the difference above 0{named}); the best, {best.entry.label}, "
+                f"scores {best.values.mean():.3f} against random's {random.values.mean():.3f}: "
+                f"{_difference(best.values, random.values)}."
+            )
+        honest = [m for m in every if not m.entry.cheats]
+        oracle = next((m for m in every if m.entry.cheats), None)
+        if oracle is not None and honest:
+            best = max(honest, key=lambda m: m.at_t.mean())
+            lines.append(
+                f"{arm} arm, accuracy at k = {horizon}: the best configuration is {best.entry.label} with "
+                f"{best.at_t.mean():.3f}, {_difference(oracle.at_t, best.at_t).replace('+', '', 1)} below the "
+                f"oracle's {oracle.at_t.mean():.3f} (the oracle peeks at the true object: an upper bound, not a rival)."
+            )
+        single = measured.get("single_view")
+        if single is not None and random is not None:
+            lines.append(
+                f"{arm} arm: {horizon} random moves add {_difference(random.at_t, single.at_t)} accuracy over the "
+                f"first view alone ({single.at_t.mean():.3f} to {random.at_t.mean():.3f})."
+            )
+    if claim_results:
+        counts = {v: sum(r.verdict is v for r in claim_results) for v in VERDICT_ORDER}
+        told = ", ".join(f"{n} {v}" for v, n in counts.items() if n)
+        fractions = [r.budget_fraction for r in claim_results if r.budget_fraction is not None]
+        budget = (
+            f"; the runs had {_span(budget_percent(min(fractions)), budget_percent(max(fractions)))} of their papers' "
+            "training budgets"
+            if fractions
+            else ""
+        )
+        lines.append(f"Claims (per claim and arm): {told}{budget}.")
+    return lines[:5]
+
+
+def headline_figure(panels: Sequence[figures.Panel]) -> Figure:
+    """Accuracy against k, one wide panel per arm: every line's mean with a light CI band, the
+    cheating oracle dashed grey, the legend beside the axes where it hides no line."""
+    with matplotlib.rc_context(figures.STYLE):
+        figure = Figure(figsize=(9.0, 4.2 * len(panels)), layout="constrained")
+        axes = figure.subplots(len(panels), 1, squeeze=False)[:, 0]
+        for axis, panel in zip(axes, panels, strict=True):
+            index = 0
+            for line in panel.lines:
+                b = line.band
+                if line.cheats:
+                    color, style, marker = figures.CHEAT_COLOR, "--", None
+                else:
+                    color = figures.COLORS[index % len(figures.COLORS)]
+                    style = ("-", "-.", ":")[(index // len(figures.COLORS)) % 3]  # dashed is the oracle's
+                    marker = figures.MARKERS[index % len(figures.MARKERS)]
+                    index += 1
+                axis.plot(
+                    b.x,
+                    b.mean,
+                    color=color,
+                    linestyle=style,
+                    marker=marker,
+                    markersize=4,
+                    linewidth=1.8,
+                    label=f"{line.label} (n={b.n_seeds})",
+                )
+                if b.n_seeds > 1:
+                    axis.fill_between(b.x, b.ci_low, b.ci_high, color=color, alpha=0.12, linewidth=0)
+            axis.set_title(panel.title)
+            axis.set_xlabel("planned moves k (k = 0: the first view alone)")
+            axis.set_ylabel("recognition accuracy")
+            axis.xaxis.set_major_locator(MaxNLocator(integer=True))
+            axis.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return figure
+
+
+def _span(low: object, high: object) -> str:
+    return str(low) if low == high else f"{low}-{high}"
+
+
+def summary_blocks(
+    tables: ResultTables,
+    arms: Sequence[str],
+    dataset: str,
+    profile: str,
+    claim_results: Sequence[ClaimResult],
+    n_failed: int,
+) -> tuple[list[Block], list[Table], dict[str, bytes]]:
+    """The summary at the top of the report: what was run, the headline figure, the verdict counts
+    per paper and the findings; with its tables and the headline figure's files."""
+    runs = tables.runs
+    seeds = sorted(set(runs["seed"]))
+    per_configuration = (
+        runs.drop_duplicates(["method", "variant", "arm", "seed"]).groupby(["method", "variant", "arm"]).size()
+    )
+    blocks: list[Block] = [
+        Heading(2, SUMMARY_HEADING),
+        Text(
+            f"Data set {dataset}, profile {profile}, arms {', '.join(arms)}; seeds {seeds[0]}..{seeds[-1]} "
+            f"({_span(per_configuration.min(), per_configuration.max())} per configuration). "
+            + (f"{n_failed} run(s) failed: see Failed runs." if n_failed else "No run failed.")
+        ),
+    ]
+    files: dict[str, bytes] = {}
+    panels, data, missing = figures.per_k_panels(HEADLINE, tables, arms, "accuracy")
+    if any(panel.lines for panel in panels):
+        png, svg = figures.render(headline_figure([panel for panel in panels if panel.lines]))
+        files = {
+            f"figures/{HEADLINE.name}.png": png,
+            f"figures/{HEADLINE.name}.svg": svg,
+            f"figures/{HEADLINE.name}.csv": data.to_csv(index=False, lineterminator="\n", float_format="%.6g").encode(),
+        }
+        caption = (
+            f"{HEADLINE.title}. Lines: mean over seeds; bands: 95% bootstrap CI of the mean (the per-figure plots "
+            "below also show the std over seeds)."
+        )
+        if missing:
+            caption += f" Not run: {'; '.join(dict.fromkeys(missing))}."
+        blocks.append(FigureBlock(HEADLINE.name, caption, png))
+    counts = verdict_counts(claim_results)
+    blocks += [TableBlock(counts), Items(tuple(findings(tables, arms, claim_results)))]
+    return blocks, [counts], files
+
+
+# HTML finishing: coloured verdicts, folded long tables ------------------------------------------------
+VERDICT_COLOURS = {
+    Verdict.HOLDS: "#d8f0d8",
+    Verdict.FAILS: "#f6d5d5",
+    Verdict.INCONCLUSIVE: "#fbf0c8",
+    Verdict.BUDGET_TOO_SMALL: "#e3e3f6",
+    Verdict.FAILED_RUN: "#f3c6a5",
+    Verdict.NOT_RUN: "#ececec",
+}
+FOLD_ROWS = 25
+"""Tables with more rows than this are folded behind their caption in the HTML (``<details>``)."""
+
+
+def verdict_class(verdict: Verdict) -> str:
+    return "v-" + str(verdict).replace(" ", "-")
+
+
+def verdict_style() -> str:
+    """CSS of the coloured verdict cells."""
+    return (
+        "".join(
+            f"td.{verdict_class(v)} {{ background: {colour}; font-weight: bold; }}\n"
+            for v, colour in VERDICT_COLOURS.items()
+        )
+        + "details > summary { cursor: pointer; color: #124; margin: .3em 0; }\n"
+        + ".contents .level-1 { margin-left: 1.5em; } .contents .level-2 { margin-left: 3em; font-size: .92em; }\n"
+    )
+
+
+_VERDICT_CELL = re.compile("<td>(" + "|".join(re.escape(html.escape(str(v))) for v in VERDICT_ORDER) + ")</td>")
+
+
+def table_html(table: Table) -> str:
+    """A table's HTML with its verdict cells coloured, folded behind its caption when it is long."""
+    body = _VERDICT_CELL.sub(
+        lambda match: f'<td class="{verdict_class(Verdict(html.unescape(match[1])))}">{match[1]}</td>', table.html()
+    )
+    caption = html.escape(table.caption)
+    rows = len(table.display)
+    if rows > FOLD_ROWS:
+        return (
+            f'<details><summary class="caption">{caption} ({rows} rows: click to open)</summary>'
+            f'<div class="table">{body}</div></details>'
+        )
+    return f'<p class="caption">{caption}</p><div class="table">{body}</div>'
