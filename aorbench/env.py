@@ -58,6 +58,21 @@ class EnvConfig:
     stays finite in log space, and an object ruled out by many views stays recoverable. At 1e-18
     the fusion's exponentials stay clear of float32's denormal range (exp(-83) at worst), where
     exp() runs ~50x slower; argmax and the reward are unaffected unless every object is floored."""
+    revisits: Literal["fuse", "no_evidence"] = "fuse"
+    """A frame already fused in this episode (the start included): ``fuse`` multiplies its belief
+    in again, as the papers' eq. 5 does at every step (its evidence counts twice, so a policy
+    pushing against a track end grows confidently wrong); ``no_evidence`` leaves the fused belief
+    unchanged (naive Bayes over the distinct views of the episode)."""
+    state: Literal["belief", "belief+position", "belief+history"] = "belief"
+    """The observation a method sees. ``belief``: the fused belief alone (the papers' state, M
+    values); ``belief+position``: the belief and the normalised position within the track,
+    (p - p_min) / (p_max - p_min) in [0, 1] (M + 1); ``belief+history``: the belief and the last
+    ``history_length`` moves, newest first, each as (move / max_move + 1) / 2 in [0, 1] and
+    whether it changed the frame (1) or not (0) (M + 2m; a slot before the first move reads as a
+    zero move that changed nothing: 0.5, 0). The methods are unchanged: they only see a larger
+    ``observation_dim``."""
+    history_length: int = 4
+    """m: the moves ``state="belief+history"`` remembers."""
 
     def __post_init__(self) -> None:
         if self.horizon < 1:
@@ -70,6 +85,13 @@ class EnvConfig:
             raise ValueError("discrete_moves must not be empty")
         if not 0.0 < self.belief_floor < 1e-3:
             raise ValueError(f"belief_floor must lie in (0, 1e-3), got {self.belief_floor}")
+        if self.history_length < 1:
+            raise ValueError(f"history_length must be >= 1, got {self.history_length}")
+
+    @property
+    def extra_observation_dim(self) -> int:
+        """Observation values besides the M beliefs, by ``state``."""
+        return {"belief": 0, "belief+position": 1, "belief+history": 2 * self.history_length}[self.state]
 
 
 @dataclass(frozen=True)
@@ -77,7 +99,8 @@ class Step:
     """Result of one vectorised step; every field has leading dimension B."""
 
     obs: torch.Tensor
-    """(B, M) fused belief after the move (frozen for stopped episodes)."""
+    """(B, D) observation after the move: the fused belief (D = M) or its encoding with
+    ``EnvConfig.state`` (frozen for stopped episodes)."""
     reward: torch.Tensor
     """(B,) float32; 0 for inactive rows."""
     terminated: torch.Tensor
@@ -185,12 +208,18 @@ class ViewpointPlanningVecEnv:
         self.log_belief = torch.zeros(num_envs, tracks.n_classes)
         self.belief = torch.zeros(num_envs, tracks.n_classes)
         self.entropy = torch.zeros(num_envs)
+        # revisits="no_evidence": which frames of its track each episode has fused (offset in the track).
+        seen_width = int(tracks.track_length.max()) if config.revisits == "no_evidence" else 0
+        self.seen = torch.zeros(num_envs, seen_width, dtype=torch.bool)
+        # state="belief+history": the last m moves (encoded) and whether each changed the frame, newest first.
+        self.history_moves = torch.full((num_envs, config.history_length), 0.5)
+        self.history_changed = torch.zeros(num_envs, config.history_length)
         self.reset()
 
     # What a method may see -------------------------------------------------------------------
     @property
     def observation_dim(self) -> int:
-        return self.tracks.n_classes
+        return self.tracks.n_classes + self.config.extra_observation_dim
 
     @property
     def action_kind(self) -> str:
@@ -221,6 +250,21 @@ class ViewpointPlanningVecEnv:
     def label(self) -> torch.Tensor:
         return self.tracks.track_label[self.track]
 
+    def observation(self) -> torch.Tensor:
+        """(B, D) what a method sees: the belief, encoded by ``EnvConfig.state``."""
+        if self.config.state == "belief":
+            return self.belief
+        if self.config.state == "belief+position":
+            low, high = self.tracks.track_min[self.track], self.tracks.track_max[self.track]
+            where = (self.position - low) / (high - low).clamp_min(1e-9)
+            return torch.cat([self.belief, where.to(self.belief.dtype)[:, None]], dim=1)
+        history = torch.stack([self.history_moves, self.history_changed], dim=2).reshape(self.num_envs, -1)
+        return torch.cat([self.belief, history], dim=1)
+
+    def _mark_seen(self, rows: torch.Tensor, frames: torch.Tensor) -> None:
+        offset = frames - self.tracks.track_start[self.tracks.frame_track[frames]]
+        self.seen[rows, offset] = True
+
     def reset(self, mask: torch.Tensor | None = None, start_frames: torch.Tensor | None = None) -> torch.Tensor:
         """Start new episodes; return the (B, M) observation of every episode.
 
@@ -246,7 +290,13 @@ class ViewpointPlanningVecEnv:
             self.belief = self.belief.index_put((rows,), belief)
             self.entropy = self.entropy.index_put((rows,), entropy(log_belief, belief))
             self.done = self.done.index_put((rows,), self._confident(belief))
-        return self.belief
+            if self.config.revisits == "no_evidence":
+                self.seen[rows] = False
+                self._mark_seen(rows, start_frames)
+            if self.config.state == "belief+history":
+                self.history_moves = self.history_moves.index_put((rows,), torch.tensor(0.5))
+                self.history_changed = self.history_changed.index_put((rows,), torch.tensor(0.0))
+        return self.observation()
 
     def _confident(self, belief: torch.Tensor) -> torch.Tensor:
         if self.config.threshold is None:
@@ -279,6 +329,14 @@ class ViewpointPlanningVecEnv:
             target = low + torch.remainder(target - low, span)
         return nearest_frames(self.tracks, self.track, target)
 
+    def _remember(self, move: torch.Tensor, changed: torch.Tensor, active: torch.Tensor) -> None:
+        """Shift the move history of the active episodes and put this move first."""
+        encoded = (move / self.config.max_move).clamp(-1.0, 1.0).to(torch.float32).add(1.0).div(2.0)
+        moves = torch.cat([encoded[:, None], self.history_moves[:, :-1]], dim=1)
+        flags = torch.cat([changed.to(torch.float32)[:, None], self.history_changed[:, :-1]], dim=1)
+        self.history_moves = torch.where(active[:, None], moves, self.history_moves)
+        self.history_changed = torch.where(active[:, None], flags, self.history_changed)
+
     def step(self, actions: torch.Tensor, stop: torch.Tensor | None = None) -> Step:
         """Move every running episode by its action; ``stop`` (B,) bool ends episodes instead."""
         move = self.moves_of(actions)
@@ -288,7 +346,16 @@ class ViewpointPlanningVecEnv:
             self.done = self.done | stop
         active = ~self.done
         frame = self.frames_after(move)
-        log_belief, belief, prediction = fuse(self.log_belief, self.tracks.log_beliefs[frame], self.log_floor)
+        evidence = self.tracks.log_beliefs[frame]
+        if self.config.revisits == "no_evidence":
+            # A frame fused before in this episode adds nothing: fusing log 1 = 0 keeps the belief.
+            rows = torch.arange(self.num_envs)
+            revisit = self.seen[rows, frame - self.tracks.track_start[self.track]]
+            evidence = torch.where(revisit[:, None], 0.0, evidence)
+            self._mark_seen(rows[active], frame[active])
+        if self.config.state == "belief+history":
+            self._remember(move, frame != self.frame, active)
+        log_belief, belief, prediction = fuse(self.log_belief, evidence, self.log_floor)
         new_entropy = entropy(log_belief, belief)
         correct = prediction == self.label
         if self.config.reward == "entropy":
@@ -309,7 +376,7 @@ class ViewpointPlanningVecEnv:
         terminated = active & self._confident(self.belief)
         self.done = self.done | truncated | terminated
         return Step(
-            obs=self.belief,
+            obs=self.observation(),
             reward=torch.where(active, reward, 0.0),
             terminated=terminated,
             truncated=truncated,

@@ -37,6 +37,16 @@ class EvalConfig:
     """Seeds the subsample and any stochastic policy."""
     batch_size: int = 8192
     """Episodes evaluated together."""
+    starts: Literal["every_frame", "first_frame"] = "every_frame"
+    """Starting views: every frame of the test split (TD3 and PPO-DE), or the first frame (in time)
+    of each test track, as E-TRPO V-C describes ("k = 0 ... the first frame of the test video
+    instance"); ``max_starts`` subsamples either."""
+    revisits: Literal["fuse", "no_evidence"] = "fuse"
+    """A frame already fused in the episode: fused again, or no evidence (``EnvConfig.revisits``)."""
+    state: Literal["belief", "belief+position", "belief+history"] = "belief"
+    """The observation the policy sees (``EnvConfig.state``); must be the one it was trained on."""
+    history_length: int = 4
+    """m of ``state="belief+history"`` (``EnvConfig.history_length``)."""
 
     def __post_init__(self) -> None:
         if self.horizon < 1:
@@ -74,17 +84,30 @@ class Evaluation:
         )
 
 
+def first_frames(tracks: TrackSet) -> torch.Tensor:
+    """(N,) flat index of each track's first frame in time (smallest frame id), in track order."""
+    order = np.lexsort((tracks.frame_id, tracks.frame_track.numpy()))
+    return torch.from_numpy(order[tracks.track_start.numpy()].astype(np.int64))
+
+
 def start_frames(tracks: TrackSet, config: EvalConfig) -> torch.Tensor:
-    """Every frame of the split, or a seeded subsample of ``max_starts`` (sorted)."""
-    if config.max_starts is None or config.max_starts >= tracks.n_frames:
-        return torch.arange(tracks.n_frames)
+    """Every frame of the split (or each track's first frame), or a seeded subsample of ``max_starts`` (sorted)."""
+    candidates = torch.arange(tracks.n_frames) if config.starts == "every_frame" else first_frames(tracks)
+    if config.max_starts is None or config.max_starts >= candidates.numel():
+        return candidates
     generator = torch.Generator().manual_seed(config.seed)
-    return torch.randperm(tracks.n_frames, generator=generator)[: config.max_starts].sort().values
+    return candidates[torch.randperm(candidates.numel(), generator=generator)[: config.max_starts]].sort().values
 
 
 def env_config_for(policy: Policy, config: EvalConfig) -> EnvConfig:
     return EnvConfig(
-        horizon=config.horizon, threshold=config.threshold, actions=policy.action_kind, boundary=config.boundary
+        horizon=config.horizon,
+        threshold=config.threshold,
+        actions=policy.action_kind,
+        boundary=config.boundary,
+        revisits=config.revisits,
+        state=config.state,
+        history_length=config.history_length,
     )
 
 

@@ -1,0 +1,180 @@
+"""The protocol and state options against hand-computed cases: first-frame starts, no-evidence
+revisits, the position and history state encoders, and every method training under each encoder."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from aorbench.config import replace_checked
+from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
+from aorbench.evaluate import EvalConfig, evaluate, first_frames, start_frames
+from aorbench.record import TrainingRecord
+from aorbench.tracks import TrackSet
+from baselines import RandomContinuous
+from methods import get_method, method_names
+from tests.conftest import make_dataset
+
+
+def env_on(tracks: TrackSet, start: int, **config) -> ViewpointPlanningVecEnv:
+    env = ViewpointPlanningVecEnv(tracks, EnvConfig(**config), num_envs=1)
+    env.reset(start_frames=torch.tensor([start]))
+    return env
+
+
+def normalised(values):
+    values = torch.tensor(values, dtype=torch.float64)
+    return (values / values.sum()).to(torch.float32)
+
+
+# Revisits ------------------------------------------------------------------------------------------
+def test_fusing_a_revisited_frame_again_is_todays_rule(three_class_tracks):
+    env = env_on(three_class_tracks, 0)  # [0.5, 0.3, 0.2]
+    env.step(torch.tensor([100.0]))  # frame 1: [0.2, 0.7, 0.1] -> [0.10, 0.21, 0.02] / 0.33
+    env.step(torch.tensor([-100.0]))  # back to frame 0: x [0.5, 0.3, 0.2] -> [0.05, 0.063, 0.004]
+    assert torch.allclose(env.belief[0], normalised([0.05, 0.063, 0.004]), atol=1e-6)
+
+
+def test_a_revisited_frame_adds_no_evidence(three_class_tracks):
+    env = env_on(three_class_tracks, 0, revisits="no_evidence")
+    env.step(torch.tensor([100.0]))
+    after_two_views = normalised([0.10, 0.21, 0.02])
+    assert torch.allclose(env.belief[0], after_two_views, atol=1e-6)
+    step = env.step(torch.tensor([-100.0]))  # frame 0 again: nothing changes
+    assert torch.allclose(env.belief[0], after_two_views, atol=1e-6)
+    assert float(step.reward[0]) == -1.0  # argmax is object 1, the track is object 0
+    step = env.step(torch.tensor([200.0]))  # frame 2, new: x [0.8, 0.1, 0.1] -> [0.08, 0.021, 0.002]
+    assert torch.allclose(env.belief[0], normalised([0.08, 0.021, 0.002]), atol=1e-6)
+    assert float(step.reward[0]) == 1.0
+
+
+def test_pushing_against_a_track_end_adds_no_evidence_and_ties_on_entropy(three_class_tracks):
+    # Start at frame 0 and push below the track: the nearest pose is frame 0 itself.
+    for tie, reward in (("zero", 0.0), ("positive", 1.0)):
+        env = env_on(three_class_tracks, 0, revisits="no_evidence", entropy_tie=tie)
+        step = env.step(torch.tensor([-512.0]))
+        assert torch.allclose(env.belief[0], torch.tensor([0.5, 0.3, 0.2]), atol=1e-6)
+        assert float(step.reward[0]) == reward  # right (object 0), entropy unchanged
+    fused = env_on(three_class_tracks, 0)
+    fused.step(torch.tensor([-512.0]))  # today's rule squares the same evidence
+    assert torch.allclose(fused.belief[0], normalised([0.25, 0.09, 0.04]), atol=1e-6)
+
+
+def test_a_reset_forgets_the_frames_seen(three_class_tracks):
+    env = ViewpointPlanningVecEnv(three_class_tracks, EnvConfig(revisits="no_evidence"), num_envs=2)
+    env.reset(start_frames=torch.tensor([0, 4]))
+    env.step(torch.tensor([100.0, 50.0]))  # episode 0 sees frame 1, episode 1 frame 5
+    env.reset(mask=torch.tensor([True, False]), start_frames=torch.tensor([1]))
+    env.step(torch.tensor([-100.0, -50.0]))  # frame 0 is new to the new episode 0; frame 4 was seen by episode 1
+    assert torch.allclose(env.belief[0], normalised([0.10, 0.21, 0.02]), atol=1e-6)
+    assert torch.allclose(env.belief[1], normalised([0.2 / 3, 0.3 / 3, 0.5 / 3]), atol=1e-6)
+
+
+# State encoders --------------------------------------------------------------------------------------
+def test_belief_alone_is_the_default_observation(three_class_tracks):
+    env = env_on(three_class_tracks, 1)
+    assert env.observation_dim == 3
+    assert env.observation() is env.belief
+
+
+def test_position_encoder_appends_the_normalised_position(three_class_tracks):
+    env = ViewpointPlanningVecEnv(three_class_tracks, EnvConfig(state="belief+position"), num_envs=2)
+    assert env.observation_dim == 4
+    obs = env.reset(start_frames=torch.tensor([1, 5]))  # 100 in [0, 300]; 1050 in [1000, 1300]
+    assert torch.allclose(obs[:, 3], torch.tensor([1 / 3, 1 / 6]))
+    assert torch.allclose(obs[:, :3], env.belief)
+    step = env.step(torch.tensor([512.0, -512.0]))  # to each track's end
+    assert step.obs[:, 3].tolist() == [1.0, 0.0]
+
+
+def test_history_encoder_keeps_the_last_moves_newest_first(three_class_tracks):
+    env = ViewpointPlanningVecEnv(three_class_tracks, EnvConfig(state="belief+history", history_length=2), num_envs=1)
+    assert env.observation_dim == 3 + 4
+    obs = env.reset(start_frames=torch.tensor([0]))
+    assert obs[0, 3:].tolist() == [0.5, 0.0, 0.5, 0.0]  # no move yet
+    step = env.step(torch.tensor([256.0]))  # 0 -> 256: nearest is 300, the frame changed
+    assert step.obs[0, 3:].tolist() == [0.75, 1.0, 0.5, 0.0]
+    step = env.step(torch.tensor([512.0]))  # beyond the track: stays at 300
+    assert step.obs[0, 3:].tolist() == [1.0, 0.0, 0.75, 1.0]
+    step = env.step(torch.tensor([-128.0]))  # 172: nearest 200
+    assert step.obs[0, 3:].tolist() == [0.375, 1.0, 1.0, 0.0]
+    obs = env.reset()
+    assert obs[0, 3:].tolist() == [0.5, 0.0, 0.5, 0.0]
+
+
+def test_history_of_discrete_moves(three_class_tracks):
+    config = EnvConfig(state="belief+history", history_length=1, actions="discrete")
+    env = ViewpointPlanningVecEnv(three_class_tracks, config, num_envs=1)
+    env.reset(start_frames=torch.tensor([2]))  # position 200
+    step = env.step(torch.tensor([1]))  # -256: 200 -> -56, nearest 0
+    assert step.obs[0, 3:].tolist() == [0.25, 1.0]
+
+
+def test_a_stopped_episode_keeps_its_history(three_class_tracks):
+    env = ViewpointPlanningVecEnv(three_class_tracks, EnvConfig(state="belief+history", horizon=1), num_envs=1)
+    env.reset(start_frames=torch.tensor([0]))
+    first = env.step(torch.tensor([100.0])).obs.clone()
+    second = env.step(torch.tensor([200.0])).obs
+    assert torch.equal(first, second)
+
+
+# First-frame starts ----------------------------------------------------------------------------------
+@pytest.fixture
+def reversed_tracks() -> TrackSet:
+    """Track 0 is recorded from position 300 down to 0, track 1 upwards: time order != position order."""
+    dataset = make_dataset(
+        [
+            {"positions": [300, 200, 100, 0], "label": 0, "beliefs": [[0.4, 0.3, 0.3]] * 4},
+            {"positions": [1000, 1050, 1300], "label": 2, "beliefs": [[0.2, 0.3, 0.5]] * 3},
+        ],
+        n_classes=3,
+    )
+    return TrackSet.from_dataset(dataset, "left", "test")
+
+
+def test_first_frame_of_each_track_is_the_first_in_time(reversed_tracks):
+    # Frames are sorted by position: track 0's first recorded frame (300) is flat index 3.
+    assert first_frames(reversed_tracks).tolist() == [3, 4]
+    assert start_frames(reversed_tracks, EvalConfig(starts="first_frame")).tolist() == [3, 4]
+    assert start_frames(reversed_tracks, EvalConfig()).tolist() == list(range(7))
+    assert start_frames(reversed_tracks, EvalConfig(starts="first_frame", max_starts=1)).numel() == 1
+
+
+def test_evaluation_from_first_frames(reversed_tracks):
+    result = evaluate(RandomContinuous(), reversed_tracks, EvalConfig(starts="first_frame", horizon=2))
+    assert result.start_frames.tolist() == [3, 4]
+    assert result.table["n_starts"].tolist() == [2, 2, 2]
+    assert result.table["accuracy"].tolist() == [1.0, 1.0, 1.0]  # every frame's argmax is right
+
+
+def test_evaluation_under_an_encoder_feeds_the_encoded_state(three_class_tracks):
+    seen = []
+
+    class Recorder(RandomContinuous):
+        def act(self, obs, env, generator):
+            seen.append(obs.shape[1])
+            return super().act(obs, env, generator)
+
+    config = EvalConfig(horizon=2, state="belief+history", history_length=3, revisits="no_evidence")
+    evaluate(Recorder(), three_class_tracks, config)
+    assert seen == [3 + 6, 3 + 6]
+
+
+# Every method trains under each encoder -----------------------------------------------------------------
+@pytest.mark.parametrize("state", ["belief+position", "belief+history"])
+@pytest.mark.parametrize("name", method_names())
+def test_every_method_trains_and_acts_under_each_encoder(small_synth, name, state):
+    module = get_method(name)
+    config = replace_checked(module.Config(), module.PROFILE_BUDGETS["smoke"])
+    training = module.training_env(config)
+    env_config = dataclasses.replace(training.env, state=state, revisits="no_evidence")
+    tracks = TrackSet.from_dataset(small_synth, "left", "train")
+    env = ViewpointPlanningVecEnv(tracks, env_config, num_envs=training.num_envs, seed=0)
+    assert env.observation_dim == tracks.n_classes + env_config.extra_observation_dim
+    policy = module.train(env, config, 0, TrainingRecord(show_progress=False))
+    test = TrackSet.from_dataset(small_synth, "left", "test")
+    protocol = EvalConfig(horizon=3, max_starts=32, state=state, revisits="no_evidence")
+    table = evaluate(policy, test, protocol).table
+    assert table["n_starts"].tolist() == [32] * 4
