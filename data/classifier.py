@@ -69,23 +69,29 @@ def train_classifier(
     beliefs = _predict(model, x)
     record = {"curve": curve, "folds": []}
     if config.cross_fit_folds:
-        train_tracks, first_row = np.unique(tracks[train], return_index=True)
-        track_strata = strata[train][first_row]
-        # Within each stratum, tracks in a seeded random order are dealt to the folds in turn.
-        order = np.lexsort((np.random.default_rng(seed).random(train_tracks.size), track_strata))
-        rank = np.empty(train_tracks.size, dtype=np.int64)
-        sorted_strata = track_strata[order]
-        starts = np.searchsorted(sorted_strata, sorted_strata)
-        rank[order] = np.arange(train_tracks.size) - starts
-        fold_of_track = rank % config.cross_fit_folds
-        fold = np.full(tracks.shape, -1)
-        fold[train] = fold_of_track[np.searchsorted(train_tracks, tracks[train])]
+        fold = track_folds(tracks, strata, train, config.cross_fit_folds, seed)
         for index in range(config.cross_fit_folds):
             held_out = fold == index
             fold_model, fold_curve = _fit(x, y, train & ~held_out, val, n_classes, config, seed + 1 + index)
             beliefs[held_out] = _predict(fold_model, x[torch.from_numpy(held_out)])
             record["folds"].append({"fold": index, "val_accuracy": fold_curve[-1]["val_accuracy"]})
     return beliefs, record
+
+
+def track_folds(tracks: np.ndarray, strata: np.ndarray, train: np.ndarray, folds: int, seed: int) -> np.ndarray:
+    """Fold (0..folds-1) of every train row, -1 elsewhere: whole tracks are dealt to folds, within
+    each stratum in a seeded random order, so every fold holds every stratum (object and arm)."""
+    train_tracks, first_row = np.unique(tracks[train], return_index=True)
+    track_strata = strata[train][first_row]
+    order = np.lexsort((np.random.default_rng(seed).random(train_tracks.size), track_strata))
+    rank = np.empty(train_tracks.size, dtype=np.int64)
+    sorted_strata = track_strata[order]
+    starts = np.searchsorted(sorted_strata, sorted_strata)
+    rank[order] = np.arange(train_tracks.size) - starts
+    fold_of_track = rank % folds
+    fold = np.full(tracks.shape, -1)
+    fold[train] = fold_of_track[np.searchsorted(train_tracks, tracks[train])]
+    return fold
 
 
 def _predict(model: nn.Module, x: torch.Tensor) -> np.ndarray:

@@ -48,6 +48,7 @@ from tqdm.auto import tqdm
 
 from aorbench.config import config_to_dict
 from aorbench.errors import DataError
+from data.classifier import track_folds
 from data.cnn_classifier import CNNConfig, train_cnn
 from data.rendered_report import EXAMPLES_FILE, contact_sheet_png, recognition_summary
 from data.rendered_scene import (
@@ -64,7 +65,7 @@ from data.rendered_scene import (
     render_object,
     start_worker,
 )
-from data.store import ARMS, SPLITS, BeliefDataset, cache_root
+from data.store import ARMS, KEY_OMITS_DEFAULT, SPLITS, BeliefDataset, cache_root
 
 log = logging.getLogger(__name__)
 
@@ -77,7 +78,7 @@ OBJECT_STREAM, SCENE_STREAM = 0, 1
 HAND_HALF_EXTENTS = (0.5, 0.16, 0.25)
 """Half sizes of the hand box (long side along the wrist axis), in object radii."""
 
-CLASSIFIER_ONLY_FIELDS = ("classifier", "example_objects", "example_frames")
+CLASSIFIER_ONLY_FIELDS = ("classifier", "example_objects", "example_frames", "cross_fit_folds")
 """Config fields that do not change the rendered pixels (left out of the render-cache key)."""
 
 
@@ -161,6 +162,13 @@ class RenderedConfig:
     """Frames per example track in the contact sheet."""
     classifier: CNNConfig = field(default_factory=CNNConfig)
     seed: int = 0
+    cross_fit_folds: int = field(default=0, metadata={KEY_OMITS_DEFAULT: True})
+    """0: every frame's belief comes from the one CNN fitted on the train tracks, so train-track
+    beliefs are those of tracks it memorised (train accuracy far above test), and a policy meets
+    other beliefs in training than in test. k >= 2: the train tracks are dealt into k folds
+    (stratified by object and arm, as ``synth`` does, :func:`data.classifier.track_folds`) and each
+    fold's beliefs come from a CNN fitted on the other folds (k more CNN fits; validation and test
+    beliefs stay the full CNN's). Default 0 keeps the data set (and its hash) as before."""
 
     def __post_init__(self) -> None:
         if self.n_objects < 2:
@@ -193,6 +201,8 @@ class RenderedConfig:
             raise ValueError(f"n_scenes must be >= 1, got {self.n_scenes}")
         if self.example_objects < 1 or self.example_frames < 1:
             raise ValueError("example_objects and example_frames must be >= 1")
+        if self.cross_fit_folds == 1 or self.cross_fit_folds < 0:
+            raise ValueError(f"cross_fit_folds must be 0 or >= 2, got {self.cross_fit_folds}")
 
     @property
     def tracks_per_object(self) -> int:
@@ -429,6 +439,31 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     return buffer.getvalue()
 
 
+def cross_fit_beliefs(
+    images: np.ndarray, frames: pd.DataFrame, beliefs: np.ndarray, config: RenderedConfig, progress: bool
+) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """``beliefs`` with the train rows cross-fitted (``config.cross_fit_folds``; 0: unchanged), and
+    one record per fold: its CNN's validation accuracy and best epoch."""
+    if not config.cross_fit_folds:
+        return beliefs, []
+    split, labels = frames["split"].to_numpy(), frames["label"].to_numpy()
+    train = split == "train"
+    strata = labels * len(ARMS) + (frames["arm"].to_numpy() == ARMS[1])
+    fold = track_folds(frames["track"].to_numpy(), strata, train, config.cross_fit_folds, config.seed)
+    beliefs = beliefs.copy()
+    record = []
+    for index in range(config.cross_fit_folds):
+        held_out = fold == index
+        seed = config.seed + 1 + index
+        result = train_cnn(
+            images, labels, train & ~held_out, split == "val", beliefs.shape[1], config.classifier, seed, progress
+        )
+        beliefs[held_out] = result.beliefs[held_out]
+        best = result.curve[result.best_epoch]["val_accuracy"]
+        record.append({"fold": index, "val_accuracy": best, "best_epoch": result.best_epoch})
+    return beliefs, record
+
+
 def build(config: RenderedConfig, workers: int | None = None, progress: bool = True) -> BeliefDataset:
     """Render, train the classifier and return the belief data set (uncached; see ``data.registry``)."""
     started = time.perf_counter()
@@ -441,8 +476,9 @@ def build(config: RenderedConfig, workers: int | None = None, progress: bool = T
     result = train_cnn(
         images, labels, split == "train", split == "val", len(meshes), config.classifier, config.seed, progress
     )
+    beliefs, folds = cross_fit_beliefs(images, frames, result.beliefs, config, progress)
     classified = time.perf_counter()
-    predicted = result.beliefs.argmax(1)
+    predicted = beliefs.argmax(1)
     test = split == "test"
     confusion = np.zeros((len(meshes), len(meshes)), dtype=np.int64)
     np.add.at(confusion, (labels[test], predicted[test]), 1)
@@ -462,7 +498,9 @@ def build(config: RenderedConfig, workers: int | None = None, progress: bool = T
         "render_cache": render_cache_folder(config).name,
         "render_cached_objects": cached_objects,
     }
-    dataset = BeliefDataset(frames, result.beliefs, manifest)
+    if folds:
+        manifest["classifier_folds"] = folds
+    dataset = BeliefDataset(frames, beliefs, manifest)
     manifest["recognition"] = recognition_summary(dataset, seed=config.seed)
     manifest["seconds"] = {
         "render": rendered - started,
@@ -470,4 +508,4 @@ def build(config: RenderedConfig, workers: int | None = None, progress: bool = T
         "total": time.perf_counter() - started,
     }
     extras = {EXAMPLES_FILE: npz_bytes(examples), "contact_sheet.png": contact_sheet_png(examples)}
-    return BeliefDataset(frames, result.beliefs, manifest, extras=extras)
+    return BeliefDataset(frames, beliefs, manifest, extras=extras)

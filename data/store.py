@@ -217,11 +217,18 @@ def load(path: Path) -> BeliefDataset:
     return dataset
 
 
+KEY_OMITS_DEFAULT = "cache_key_omits_default"
+"""Field metadata of a config field added after builds were cached: at its default it is left out
+of the cache key, so adding the field leaves every cached build (and its key) as it was."""
+
+
 def config_key(source: str, config: Any) -> str:
     """Cache key of a build: hash of the source name, format version and config."""
-    payload = json.dumps(
-        {"source": source, "format": FORMAT_VERSION, "config": config_to_dict(config)}, sort_keys=True
-    )
+    values = config_to_dict(config)
+    for item in dataclasses.fields(config):
+        if item.metadata.get(KEY_OMITS_DEFAULT) and getattr(config, item.name) == item.default:
+            del values[item.name]
+    payload = json.dumps({"source": source, "format": FORMAT_VERSION, "config": values}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
