@@ -54,8 +54,20 @@ class MethodEntry:
     """Marked everywhere it is shown (the oracle peeks at the true label)."""
 
     def check_variant(self, variant: str) -> None:
-        if variant not in self.variants:
-            raise ConfigError(f"method {self.name} has no variant {variant!r} (choose from {', '.join(self.variants)})")
+        """``variant`` is one of ``variants``, or ``VARIANT@SETTING`` with a known setting
+        (:mod:`benchmarks.settings`)."""
+        from benchmarks.settings import split_variant
+
+        base, _ = split_variant(variant)
+        if base not in self.variants:
+            raise ConfigError(f"method {self.name} has no variant {base!r} (choose from {', '.join(self.variants)})")
+
+    def variant_overrides(self, variant: str) -> dict[str, Any]:
+        """The config overrides of ``variant`` (of its base variant for ``VARIANT@SETTING``)."""
+        from benchmarks.settings import split_variant
+
+        self.check_variant(variant)
+        return dict(self.variants[split_variant(variant)[0]])
 
     def canonical_variant(self, variant: str) -> str:
         """The first variant (in ``variants`` order) whose config equals ``variant``'s.
@@ -66,10 +78,22 @@ class MethodEntry:
         variants stay equal under any profile budget or user override, both applied on top.
         """
         self.check_variant(variant)
+        from benchmarks import settings
+
+        variant, setting = settings.split_variant(variant)
         config = replace_checked(self.config_cls(), self.variants[variant])
-        return next(
+        variant = next(
             name for name, overrides in self.variants.items() if replace_checked(self.config_cls(), overrides) == config
         )
+        if setting is settings.COMMON:
+            return variant
+        # A setting that leaves this configuration as it is reads the common protocol's run.
+        from benchmarks.grid import budget_fields
+
+        canonical = settings.canonical_setting(
+            self.config_cls, self.variants[variant], self.baseline, budget_fields(self), self.training_env, setting
+        )
+        return settings.join_variant(variant, canonical)
 
 
 # Baselines as pseudo-methods -----------------------------------------------------------------------

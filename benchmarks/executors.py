@@ -19,6 +19,7 @@ Both yield results as runs finish, in any order; a run that raises is yielded as
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import multiprocessing
 import os
 import platform
@@ -164,8 +165,9 @@ def execute_run(
     env = None
     if entry.training_env is not None:
         training = entry.training_env(config)
-        tracks = _tracks(dataset, key.arm, "train", training.env.belief_floor)
-        env = ViewpointPlanningVecEnv(tracks, training.env, num_envs=training.num_envs, seed=key.seed)
+        env_config = dataclasses.replace(training.env, **spec.env_overrides)  # a setting's fields, if any
+        tracks = _tracks(dataset, key.arm, "train", env_config.belief_floor)
+        env = ViewpointPlanningVecEnv(tracks, env_config, num_envs=training.num_envs, seed=key.seed)
     policy = entry.train(env, config, key.seed, record)
     record.close()
     train_time = time.perf_counter() - started

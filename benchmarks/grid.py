@@ -18,7 +18,7 @@ from aorbench.config import config_to_dict, replace_checked
 from aorbench.errors import ConfigError
 from aorbench.evaluate import EvalConfig
 from aorbench.nn import PRECISIONS
-from benchmarks import catalog
+from benchmarks import catalog, settings
 from benchmarks.profiles import ARMS, Profile
 from benchmarks.results import RunKey
 from benchmarks.studies import ResolvedEntry, Study, StudyUnavailable, resolve
@@ -61,6 +61,9 @@ class RunSpec:
     """Training work of the resolved config (:func:`training_work`; 0 for baselines)."""
     budget_scale: float
     """``work`` relative to the same variant on the ``smoke`` profile: orders runs longest first."""
+    env_overrides: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """EnvConfig fields a setting (``VARIANT@SETTING``) changes in the method's training environment;
+    ``training_env`` already shows them."""
 
     def stored_config(self, dataset: DatasetRef) -> dict[str, Any]:
         """What ``config.json`` holds besides the key."""
@@ -180,22 +183,32 @@ def resolve_run(
     eval_overrides: dict[str, Any] | None = None,
 ) -> RunSpec:
     """The fully checked spec of one run (``eval_overrides``: ``--set eval.*`` on the protocol)."""
-    entry.check_variant(variant)
-    variant_overrides = dict(entry.variants[variant])
+    variant_overrides = entry.variant_overrides(variant)
+    setting = settings.split_variant(variant)[1]
+    # A setting (benchmarks.settings) adds method fields, scales the budget, and changes the
+    # training environment and the evaluation; the common protocol changes nothing.
+    variant_overrides.update(settings.method_overrides(setting, entry.config_cls))
     budgets = profile.budgets(entry)
+    config = replace_checked(entry.config_cls(), {**variant_overrides, **budgets, **user_overrides})
+    budgets.update(settings.scaled_budgets(setting, budget_fields(entry), config))
     config = replace_checked(entry.config_cls(), {**variant_overrides, **budgets, **user_overrides})
     smoke_budgets = entry.profile_budgets.get("smoke", {})
     smoke_config = replace_checked(entry.config_cls(), {**variant_overrides, **smoke_budgets, **user_overrides})
     work = training_work(entry, config)
     smoke_work = training_work(entry, smoke_config)
-    training_env = config_to_dict(entry.training_env(config)) if entry.training_env is not None else None
+    env_overrides = settings.env_overrides(setting, entry.baseline)
+    training_env = None
+    if entry.training_env is not None:
+        training = entry.training_env(config)
+        training_env = config_to_dict(dataclasses.replace(training, env=replace_checked(training.env, env_overrides)))
+    eval_overrides = {**settings.eval_overrides(setting, entry.baseline), **(eval_overrides or {})}
     key = RunKey(dataset.name, dataset.hash, profile.name, entry.name, variant, arm, seed)
     return RunSpec(
         key=key,
         module=entry.module,
         method_config=config_to_dict(config),
         training_env=training_env,
-        eval_config=config_to_dict(replace_checked(profile.eval_config(seed), eval_overrides or {})),
+        eval_config=config_to_dict(replace_checked(profile.eval_config(seed), eval_overrides)),
         variant_overrides=variant_overrides,
         budgets=budgets,
         user_overrides=dict(user_overrides),
@@ -203,6 +216,7 @@ def resolve_run(
         cheats=entry.cheats,
         work=work,
         budget_scale=work / smoke_work if smoke_work > 0 else 0.0,
+        env_overrides=env_overrides,
     )
 
 

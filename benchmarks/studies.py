@@ -101,6 +101,43 @@ _ENTROPY_SWEEP = (
     Entry("ppo_de", "full", "Adaptive c"),
 )
 
+OURS = "aorbench (this suite's own study)"
+"""The paper column of the studies none of the three papers has (:data:`WHY_STUDIES`)."""
+
+#: The learned planners the why-studies compare (each in its paper's configuration), and the bounds.
+_WHY_METHODS = (
+    ("td3_vtm", "ours", "TD3-VTM"),
+    ("ppo_de", "full", "PPO-DE"),
+    ("etrpo", None, "E-TRPO"),
+    ("dql", None, "DQL"),
+)
+_WHY_BOUNDS = (("random", None, "Random"), ("oracle", None, "Oracle (cheats)"))
+
+
+def _axis(settings: tuple[str, ...], with_bounds: bool = True) -> tuple[Entry, ...]:
+    """Every learned planner (and random and the oracle) under each setting, one panel per setting.
+
+    A variant ``VARIANT@SETTING`` is the configuration run under that setting
+    (:mod:`benchmarks.settings`); one that the setting leaves unchanged reads the common run."""
+    from benchmarks.settings import get_setting, join_variant
+
+    rows = (*_WHY_METHODS, *(_WHY_BOUNDS if with_bounds else ()))
+    entries = []
+    for name in settings:
+        setting = get_setting(name)
+        for method, variant, label in rows:
+            if not catalog.is_available(method):
+                entries.append(Entry(method, variant, label, group=setting.label))
+                continue
+            base = variant or catalog.get_entry(method).default_variant
+            entries.append(Entry(method, join_variant(base, setting), label, group=setting.label))
+    return tuple(entries)
+
+
+PROTOCOL_SETTINGS = ("", "first-frame", "no-revisit", "wrap", "train-T12")
+STATE_SETTINGS = ("", "position", "history", "position-no-revisit")
+BUDGET_SETTINGS = ("budget-10", "budget-30", "")
+
 STUDIES: dict[str, Study] = {
     study.name: study
     for study in (
@@ -260,8 +297,36 @@ STUDIES: dict[str, Study] = {
             open_to_new_methods=True,
             needs_every_entry=False,
         ),
+        Study(
+            "protocol",
+            OURS,
+            "",
+            "Why blind moves win, the protocol: starts, revisits, track ends, training horizon",
+            "accuracy",
+            _axis(PROTOCOL_SETTINGS),
+        ),
+        Study(
+            "state",
+            OURS,
+            "",
+            "Why blind moves win, the state: the belief alone against belief + position or move history",
+            "accuracy",
+            _axis(STATE_SETTINGS),
+        ),
+        Study(
+            "budget",
+            OURS,
+            "",
+            "Why blind moves win, the budget: test accuracy at 10%, 30% and 100% of the training budget",
+            "accuracy",
+            _axis(BUDGET_SETTINGS),
+        ),
     )
 }
+
+WHY_STUDIES = ("protocol", "state", "budget")
+"""The studies of the suite's own question (why uniform-random moves beat the learned planners
+here): one axis each, every learned planner and the two bounds under each setting."""
 
 
 class StudyUnavailable(ConfigError):
@@ -294,10 +359,12 @@ def resolve(study: Study) -> tuple[ResolvedEntry, ...]:
             continue
         method = catalog.get_entry(entry.method)
         variant = entry.variant or method.default_variant
-        if variant not in method.variants:
+        try:
+            method.check_variant(variant)
+        except ConfigError:
             raise StudyUnavailable(
                 f"study {study.name} is unavailable: method {entry.method} has no variant {variant!r}"
-            )
+            ) from None
         variant = method.canonical_variant(variant)
         resolved.append(ResolvedEntry(entry.method, variant, entry.label, entry.group, method.cheats))
     if study.open_to_new_methods:

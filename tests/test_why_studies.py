@@ -1,0 +1,117 @@
+"""The protocol, state and budget studies: settings as variants, shared runs, and a smoke of each."""
+
+from __future__ import annotations
+
+import pytest
+
+from aorbench.errors import ConfigError
+from benchmarks import ablation, catalog, replicate, results
+from benchmarks.grid import DatasetRef, resolve_run
+from benchmarks.profiles import get_profile
+from benchmarks.settings import SETTINGS, join_variant, split_variant
+from benchmarks.studies import WHY_STUDIES, get_study, resolve
+from tests.conftest import SMALL_SYNTH
+
+DATA = DatasetRef("synth", "0" * 64)
+
+
+def spec(method: str, variant: str, profile: str = "quick"):
+    return resolve_run(catalog.get_entry(method), variant, get_profile(profile), "left", 0, DATA, {})
+
+
+def test_variant_names_carry_the_setting():
+    assert split_variant("ours@first-frame") == ("ours", SETTINGS["first-frame"])
+    assert split_variant("ours") == ("ours", SETTINGS[""])
+    assert join_variant("ours", SETTINGS[""]) == "ours"
+    with pytest.raises(ConfigError, match="unknown setting"):
+        split_variant("ours@sideways")
+    with pytest.raises(ConfigError, match="no variant"):
+        catalog.get_entry("td3_vtm").check_variant("theirs@first-frame")
+
+
+@pytest.mark.parametrize(
+    ("method", "variant", "canonical"),
+    [
+        ("td3_vtm", "ours@train-T12", "ours"),  # TD3-VTM trains on T = 12 already
+        ("ppo_de", "full@train-T12", "full"),
+        ("etrpo", "e-trpo@train-T12", "e-trpo@train-T12"),  # E-TRPO trains on 10
+        ("dql", "original@train-T12", "original@train-T12"),  # DQL on 5
+        ("random", "default@position", "default"),  # a baseline reads no observation
+        ("oracle", "default@history", "default"),
+        ("random", "default@position-no-revisit", "default@no-revisit"),
+        ("random", "default@budget-10", "default"),  # and trains nothing
+        ("random", "default@train-T12", "default"),
+        ("random", "default@first-frame", "default@first-frame"),
+        ("td3_vtm", "ours@budget-10", "ours@budget-10"),
+    ],
+)
+def test_a_setting_that_changes_nothing_reads_the_common_run(method, variant, canonical):
+    assert catalog.get_entry(method).canonical_variant(variant) == canonical
+
+
+def test_settings_reach_the_training_environment_the_method_and_the_evaluation():
+    common = spec("etrpo", "e-trpo")
+    horizon = spec("etrpo", "e-trpo@train-T12")
+    assert (common.method_config["horizon"], horizon.method_config["horizon"]) == (10, 12)
+    assert horizon.training_env["env"]["horizon"] == 12 and horizon.eval_config["horizon"] == 12
+    position = spec("td3_vtm", "ours@position")
+    assert position.training_env["env"]["state"] == "belief+position"
+    assert position.eval_config["state"] == "belief+position"
+    assert position.env_overrides == {"state": "belief+position"}
+    assert common.training_env["env"]["state"] == "belief" and common.env_overrides == {}
+    first = spec("random", "default@first-frame")
+    assert first.eval_config["starts"] == "first_frame" and first.training_env is None
+    assert spec("random", "default").eval_config["starts"] == "every_frame"
+    wrap = spec("dql", "original@wrap")
+    assert wrap.method_config["boundary"] == "wrap" and wrap.training_env["env"]["boundary"] == "wrap"
+    assert wrap.eval_config["boundary"] == "wrap"
+    revisit = spec("oracle", "default@no-revisit")
+    assert revisit.eval_config["revisits"] == "no_evidence"
+    assert spec("td3_vtm", "ours@position").key.folder_name != spec("td3_vtm", "ours").key.folder_name
+
+
+def test_budget_fractions_scale_the_profiles_budget_and_the_warm_up():
+    # TD3-VTM quick: 1,000 transitions, 300 of warm-up; paper: 20,000 and 1,000.
+    assert spec("td3_vtm", "ours@budget-10").method_config["total_steps"] == 100
+    assert spec("td3_vtm", "ours@budget-10").method_config["learning_starts"] == 30
+    assert spec("td3_vtm", "ours@budget-30", "paper").method_config["total_steps"] == 6_000
+    assert spec("td3_vtm", "ours@budget-30", "paper").method_config["learning_starts"] == 300
+    assert spec("ppo_de", "full@budget-30").method_config["iterations"] == 18  # of quick's 60
+    etrpo = spec("etrpo", "e-trpo@budget-10")
+    assert (etrpo.method_config["passes"], etrpo.method_config["sequences_per_pass"]) == (2, 100)
+    assert spec("dql", "original@budget-10").method_config["iterations"] == 150
+    assert spec("dql", "original@budget-10").work == pytest.approx(spec("dql", "original").work / 10)
+
+
+def test_the_studies_are_listed_and_share_runs():
+    listing = ablation.study_listing()
+    for name in WHY_STUDIES:
+        assert name in listing
+    protocol = resolve(get_study("protocol"))
+    pairs = {(entry.method, entry.variant) for entry in protocol}
+    assert len(protocol) == 30 and len(pairs) == 26  # 4 planners and 2 bounds under 5 settings
+    groups = {entry.group for entry in protocol}
+    assert len(groups) == 5
+
+
+@pytest.fixture(scope="module")
+def smoke_results(tmp_path_factory, small_synth):
+    """The three studies on the smoke profile in one grid (shared runs trained once), as CI runs them."""
+    folder = tmp_path_factory.mktemp("why")
+    data = [item for key, value in SMALL_SYNTH.items() for item in ("--set", f"data.{key}={value}")]
+    argv = ["--only", *WHY_STUDIES, "--profile", "smoke", "--dataset", "synth", *data]
+    argv += ["--results", str(folder / "results"), "--report-dir", str(folder / "report"), "--workers", "2"]
+    assert replicate.main(argv) == 0
+    return folder
+
+
+def test_smoke_of_each_study(smoke_results):
+    runs = results.load_runs(smoke_results / "results" / "runs")
+    stored = set(zip(runs["method"], runs["variant"], strict=True))
+    for name in WHY_STUDIES:
+        expected = {(entry.method, entry.variant) for entry in resolve(get_study(name))}
+        assert expected <= stored, name
+    assert (runs.groupby(["method", "variant"]).size() == 13).all()  # k = 0..12, one seed, one arm
+    first = runs[(runs["method"] == "random") & (runs["variant"] == "default@first-frame")]
+    assert first["n_starts"].max() == 24 * 2  # the first frame of each test track: 24 objects x 2 tracks
+    assert (smoke_results / "report").is_dir()
