@@ -77,6 +77,12 @@ class MethodEntry:
         under the canonical name, and every study that names an alias reads that run. Equal
         variants stay equal under any profile budget or user override, both applied on top.
         """
+        key = (self.module, self.name, self.config_cls, variant)
+        if key not in _CANONICAL:
+            _CANONICAL[key] = self._canonical_variant(variant)
+        return _CANONICAL[key]
+
+    def _canonical_variant(self, variant: str) -> str:
         self.check_variant(variant)
         from benchmarks import settings
 
@@ -94,6 +100,10 @@ class MethodEntry:
             self.config_cls, self.variants[variant], self.baseline, budget_fields(self), self.training_env, setting
         )
         return settings.join_variant(variant, canonical)
+
+
+_CANONICAL: dict[tuple[str, str, type, str], str] = {}
+"""canonical_variant's answers (the report asks for each configuration many times)."""
 
 
 # Baselines as pseudo-methods -----------------------------------------------------------------------

@@ -43,7 +43,7 @@ from aorbench.config import config_from_dict
 from aorbench.errors import AorError, DataError, cli_entry
 from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
-from benchmarks import catalog, figures, results, sessions, tables
+from benchmarks import catalog, figures, results, sessions, tables, why
 from benchmarks.claims import CLAIMS, CurvesByRun, ResultTables, evaluate_claims
 from benchmarks.figures import FigureOutput
 from benchmarks.profiles import PROFILES
@@ -450,6 +450,25 @@ def dataset_blocks(
     return blocks, made, files
 
 
+def why_blocks(stored: StoredResults, files: dict[str, bytes], made: list[Table]) -> list[Block]:
+    """The protocol, state and budget section (:mod:`benchmarks.why`), if any of its runs is stored;
+    its figures go into ``files`` and its tables into ``made``."""
+    document = why.why_document(stored.tables)
+    if document is None:
+        return []
+    blocks: list[Block] = [Heading(2, "Why blind moves win: protocol, state and budget")]
+    blocks += [Text(paragraph) for paragraph in document.paragraphs]
+    blocks += [TableBlock(table) for table in document.tables]
+    for figure in document.figures:
+        files[f"figures/{figure.name}.png"] = figure.png
+        files[f"figures/{figure.name}.svg"] = figure.svg
+        table = figure.data.to_csv(index=False, lineterminator="\n", float_format="%.6g")
+        files[f"figures/{figure.name}.csv"] = table.encode()
+        blocks.append(FigureBlock(figure.name, figure.caption, figure.png))
+    made.extend(document.tables)
+    return blocks
+
+
 def figure_blocks(outputs: Sequence[FigureOutput], stored: StoredResults) -> list[Block]:
     blocks: list[Block] = [Heading(2, "Figures"), Text(figures.BAND_NOTE)]
     for paper in PAPER_ORDER:
@@ -538,6 +557,7 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     blocks += [TableBlock(table) for table in board_tables if table.name.startswith("leaderboard_")]
     if board_missing:
         blocks.append(Text("Not run: " + "; ".join(board_missing) + "."))
+    blocks += why_blocks(stored, files, made)
     blocks += figure_blocks(outputs, stored)
     blocks += data_blocks
 

@@ -169,8 +169,14 @@ def eval_overrides(setting: Setting, baseline: bool) -> dict[str, Any]:
     return {**shared, **setting.eval}
 
 
-def effect(setting: Setting, config_cls: type, variant_overrides: dict[str, Any], baseline: bool,
-           budget_fields: list[str], training_env: Any) -> tuple[Any, ...]:
+def effect(
+    setting: Setting,
+    config_cls: type,
+    variant_overrides: dict[str, Any],
+    baseline: bool,
+    budget_fields: list[str],
+    training_env: Any,
+) -> tuple[Any, ...]:
     """What a setting makes of one configuration (at the paper's budget): its method config,
     training environment and evaluation overrides. Equal effects are the same run."""
     config = replace_checked(config_cls(), {**variant_overrides, **method_overrides(setting, config_cls)})
@@ -181,8 +187,14 @@ def effect(setting: Setting, config_cls: type, variant_overrides: dict[str, Any]
     return config, env, tuple(sorted(eval_overrides(setting, baseline).items()))
 
 
-def canonical_setting(config_cls: type, variant_overrides: dict[str, Any], baseline: bool,
-                      budget_fields: list[str], training_env: Any, setting: Setting) -> Setting:
+def canonical_setting(
+    config_cls: type,
+    variant_overrides: dict[str, Any],
+    baseline: bool,
+    budget_fields: list[str],
+    training_env: Any,
+    setting: Setting,
+) -> Setting:
     """The first setting (in :data:`SETTINGS` order, the common protocol first) with the same effect."""
     target = effect(setting, config_cls, variant_overrides, baseline, budget_fields, training_env)
     for candidate in SETTINGS.values():

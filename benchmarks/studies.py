@@ -105,13 +105,20 @@ OURS = "aorbench (this suite's own study)"
 """The paper column of the studies none of the three papers has (:data:`WHY_STUDIES`)."""
 
 #: The learned planners the why-studies compare (each in its paper's configuration), and the bounds.
-_WHY_METHODS = (
+WHY_METHODS = (
     ("td3_vtm", "ours", "TD3-VTM"),
     ("ppo_de", "full", "PPO-DE"),
     ("etrpo", None, "E-TRPO"),
     ("dql", None, "DQL"),
 )
-_WHY_BOUNDS = (("random", None, "Random"), ("oracle", None, "Oracle (cheats)"))
+WHY_BOUNDS = (("random", None, "Random"), ("oracle", None, "Oracle (cheats)"))
+#: Baselines the papers' comparison claims name besides random (cheap: nothing to train), so
+#: each claim can be judged under each setting.
+WHY_CLAIM_BASELINES = (
+    ("single_view", None, "Single view"),
+    ("sequential", None, "Sequential"),
+    ("random_discrete", None, "Random (discrete)"),
+)
 
 
 def _axis(settings: tuple[str, ...], with_bounds: bool = True) -> tuple[Entry, ...]:
@@ -121,7 +128,7 @@ def _axis(settings: tuple[str, ...], with_bounds: bool = True) -> tuple[Entry, .
     (:mod:`benchmarks.settings`); one that the setting leaves unchanged reads the common run."""
     from benchmarks.settings import get_setting, join_variant
 
-    rows = (*_WHY_METHODS, *(_WHY_BOUNDS if with_bounds else ()))
+    rows = (*WHY_METHODS, *((*WHY_BOUNDS, *WHY_CLAIM_BASELINES) if with_bounds else ()))
     entries = []
     for name in settings:
         setting = get_setting(name)

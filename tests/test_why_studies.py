@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import pandas as pd
 import pytest
 
 from aorbench.errors import ConfigError
-from benchmarks import ablation, catalog, replicate, results
+from benchmarks import ablation, catalog, replicate, results, why
+from benchmarks.claims import CLAIMS, ResultTables
 from benchmarks.grid import DatasetRef, resolve_run
 from benchmarks.profiles import get_profile
 from benchmarks.settings import SETTINGS, join_variant, split_variant
@@ -89,7 +91,9 @@ def test_the_studies_are_listed_and_share_runs():
         assert name in listing
     protocol = resolve(get_study("protocol"))
     pairs = {(entry.method, entry.variant) for entry in protocol}
-    assert len(protocol) == 30 and len(pairs) == 26  # 4 planners and 2 bounds under 5 settings
+    # 4 planners and 5 baselines under 5 settings; TD3-VTM's and PPO-DE's train-T12 runs are their
+    # common ones, and so are the baselines' (they train nothing).
+    assert len(protocol) == 45 and len(pairs) == 45 - 2 - 5
     groups = {entry.group for entry in protocol}
     assert len(groups) == 5
 
@@ -115,3 +119,84 @@ def test_smoke_of_each_study(smoke_results):
     first = runs[(runs["method"] == "random") & (runs["variant"] == "default@first-frame")]
     assert first["n_starts"].max() == 24 * 2  # the first frame of each test track: 24 objects x 2 tracks
     assert (smoke_results / "report").is_dir()
+
+
+# The report's section ---------------------------------------------------------------------------------
+def _runs(rows: dict[tuple[str, str], list[float]], horizon: int = 2) -> ResultTables:
+    """Runs whose accuracy is the given per-seed value at every k = 0..horizon."""
+    records = [
+        {"method": method, "variant": variant, "arm": "left", "seed": seed, "k": k, "accuracy": value, "entropy": 1.0}
+        for (method, variant), values in rows.items()
+        for seed, value in enumerate(values)
+        for k in range(horizon + 1)
+    ]
+    return ResultTables(pd.DataFrame(records), {})
+
+
+HAND = {
+    ("td3_vtm", "ours"): [0.5, 0.6, 0.7],
+    ("ppo_de", "full"): [0.55, 0.55, 0.55],
+    ("etrpo", "e-trpo"): [0.4, 0.4, 0.4],
+    ("dql", "original"): [0.45, 0.45, 0.45],
+    ("random", "default"): [0.7, 0.7, 0.7],
+    ("oracle", "default"): [0.9, 0.9, 0.9],
+    ("td3_vtm", "ours@first-frame"): [0.8, 0.8, 0.8],
+    ("ppo_de", "full@first-frame"): [0.5, 0.5, 0.5],
+    ("etrpo", "e-trpo@first-frame"): [0.5, 0.5, 0.5],
+    ("dql", "original@first-frame"): [0.5, 0.5, 0.5],
+    ("random", "default@first-frame"): [0.6, 0.6, 0.6],
+    ("oracle", "default@first-frame"): [1.0, 1.0, 1.0],
+}
+
+
+def test_best_planner_per_setting_and_overall_by_hand():
+    tables = _runs(HAND)
+    _, per_setting = why.best_per_setting(tables)
+    by_setting = {item["setting"]: item for item in per_setting}
+    common = by_setting["common protocol"]
+    assert common["best learned"] == "TD3-VTM" and common["accuracy"] == pytest.approx(0.6)
+    assert common["difference"] == pytest.approx(-0.1) and common["gap_closed"] == pytest.approx(-0.5)
+    first = by_setting["first frame of each track"]
+    assert first["difference"] == pytest.approx(0.2)
+    assert first["gap_closed"] == pytest.approx(0.5)  # (0.8 - 0.6) / (1.0 - 0.6)
+    assert first["verdict"] == "inconclusive (one seed)" or first["ci_low"] > 0  # no spread: a point CI
+    # train-T12 reads TD3-VTM's and PPO-DE's common runs: they are listed, but counted once overall.
+    assert by_setting["trained on T = 12"]["best learned"] == "TD3-VTM"
+    _, overall = why.best_overall(tables)
+    (best,) = overall
+    assert (best["best learned"], best["setting"]) == ("TD3-VTM", "first frame of each track")
+    assert best["candidates"] == 8  # 4 planners x 2 settings with runs of their own
+    assert best["confidence"] == pytest.approx(1 - 0.05 / 8)
+    assert best["verdict"] == "beats random"
+
+
+def test_the_claims_matrix_reads_each_claim_under_each_setting():
+    claim = next(claim for claim in CLAIMS if claim.id == "td3-fig5-ours")  # TD3-VTM > TRPO
+    moved = why.claim_under(claim, SETTINGS["first-frame"])
+    assert {group.resolved().variant for group in moved.groups} == {"ours@first-frame", "e-trpo@first-frame"}
+    tables = _runs(HAND)
+    matrix = why.claims_matrix(tables)
+    row = matrix.display.set_index("claim").loc["td3-fig5-ours"]
+    assert row["first frame of each track"] == "holds"  # 0.8 against 0.5 on every seed
+    assert row["common protocol"] == "holds"  # every resampled mean of 0.5, 0.6, 0.7 is above 0.4
+    assert row["wrap at track ends"] == "not run"
+
+
+def test_the_report_has_the_why_section(smoke_results, tmp_path):
+    from benchmarks import report
+
+    assert report.main(["--results", str(smoke_results / "results"), "--out", str(tmp_path / "report")]) == 0
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "## Why blind moves win: protocol, state and budget" in text
+    for name in ("why_best_planner", "why_best_per_setting", "why_claims_matrix"):
+        assert (tmp_path / "report" / "tables" / f"{name}.csv").exists()
+    for name in WHY_STUDIES:
+        assert (tmp_path / "report" / "figures" / f"why_{name}.png").read_bytes().startswith(b"\x89PNG")
+    matrix = pd.read_csv(tmp_path / "report" / "tables" / "why_claims_matrix.csv")
+    assert {"td3-fig5-ours", "ppo-fig9"} <= set(matrix["claim"])
+    assert set(matrix["setting"]) == {setting or "common" for setting in SETTINGS}
+
+
+def test_no_why_section_without_its_runs():
+    tables = _runs({key: value for key, value in HAND.items() if "@" not in key[1]})
+    assert why.why_document(tables) is None
