@@ -416,8 +416,10 @@ def stored_eval_config(stored: StoredResults, key: results.RunKey) -> dict[str, 
 
 
 def stored_protocol(stored: StoredResults) -> dict[str, dict[str, Any]]:
-    """{profile: the evaluation config of its first run} (a profile evaluates every run alike)."""
-    return {stored.profile: stored_eval_config(stored, min(stored.configs, key=lambda key: key.folder_name))}
+    """{profile: the evaluation config of its first run} (a profile evaluates every run alike; a run
+    under a setting of the why studies, ``VARIANT@SETTING``, is not the common protocol)."""
+    first = min(stored.configs, key=lambda key: ("@" in key.variant, key.folder_name))
+    return {stored.profile: stored_eval_config(stored, first)}
 
 
 def dataset_blocks(

@@ -195,6 +195,8 @@ def test_the_report_has_the_why_section(smoke_results, tmp_path):
     matrix = pd.read_csv(tmp_path / "report" / "tables" / "why_claims_matrix.csv")
     assert {"td3-fig5-ours", "ppo-fig9"} <= set(matrix["claim"])
     assert set(matrix["setting"]) == {setting or "common" for setting in SETTINGS}
+    protocol = pd.read_csv(tmp_path / "report" / "tables" / "protocol.csv").set_index("field")
+    assert protocol.loc["starts", "smoke"] == "every_frame"  # the common protocol, not a setting's
 
 
 def test_no_why_section_without_its_runs():
