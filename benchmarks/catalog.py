@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import importlib
 import logging
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -61,8 +62,20 @@ class MethodEntry:
     hyper-parameter and variant tables, keys ``hyperparameters`` and ``variants``."""
 
     def check_variant(self, variant: str) -> None:
-        if variant not in self.variants:
-            raise ConfigError(f"method {self.name} has no variant {variant!r} (choose from {', '.join(self.variants)})")
+        """``variant`` is one of ``variants``, or ``VARIANT@SETTING`` with a known setting
+        (:mod:`benchmarks.settings`)."""
+        from benchmarks.settings import split_variant
+
+        base, _ = split_variant(variant)
+        if base not in self.variants:
+            raise ConfigError(f"method {self.name} has no variant {base!r} (choose from {', '.join(self.variants)})")
+
+    def variant_overrides(self, variant: str) -> dict[str, Any]:
+        """The config overrides of ``variant`` (of its base variant for ``VARIANT@SETTING``)."""
+        from benchmarks.settings import split_variant
+
+        self.check_variant(variant)
+        return dict(self.variants[split_variant(variant)[0]])
 
     def canonical_variant(self, variant: str) -> str:
         """The first variant (in ``variants`` order) whose config equals ``variant``'s.
@@ -72,11 +85,31 @@ class MethodEntry:
         under the canonical name, and every study that names an alias reads that run. Equal
         variants stay equal under any profile budget or user override, both applied on top.
         """
+        key = (self.module, self.name, self.config_cls, variant)
+        if key not in _CANONICAL:
+            _CANONICAL[key] = self._canonical_variant(variant)
+        return _CANONICAL[key]
+
+    def _canonical_variant(self, variant: str) -> str:
         self.check_variant(variant)
+        from benchmarks import settings
+
+        variant, setting = settings.split_variant(variant)
         config = replace_checked(self.config_cls(), self.variants[variant])
-        return next(
+        variant = next(
             name for name, overrides in self.variants.items() if replace_checked(self.config_cls(), overrides) == config
         )
+        if setting is settings.COMMON:
+            return variant
+        # A setting that leaves this configuration as it is reads the common protocol's run.
+        canonical = settings.canonical_setting(
+            self.config_cls, self.variants[variant], self.baseline, budget_fields(self), self.training_env, setting
+        )
+        return settings.join_variant(variant, canonical)
+
+
+_CANONICAL: dict[tuple[str, str, type, str], str] = {}
+"""canonical_variant's answers (the report asks for each configuration many times)."""
 
 
 # Baselines as pseudo-methods -----------------------------------------------------------------------
@@ -234,3 +267,17 @@ def import_policy_types() -> None:
             importlib.import_module(module_path)
         except ImportError as error:
             log.warning("method %s (%s) does not import: %s", name, module_path, error)
+
+
+_BUDGET_FIELD = re.compile(r"steps|iterations|episodes|epochs|updates|passes|samples|sequences")
+"""Names of the config fields that size a method's training."""
+
+
+def budget_fields(entry: MethodEntry) -> list[str]:
+    """The fields of the method's smoke overrides that size its training: positive numbers whose
+    names contain steps, iterations, episodes, epochs, updates, passes, samples or sequences."""
+    return [
+        name
+        for name, value in entry.profile_budgets.get("smoke", {}).items()
+        if _BUDGET_FIELD.search(name) and isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
+    ]

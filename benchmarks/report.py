@@ -42,7 +42,7 @@ from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
 from benchmarks import catalog, results
 from benchmarks.profiles import PROFILES
-from benchmarks.reporting import figures, tables
+from benchmarks.reporting import figures, tables, why
 from benchmarks.reporting.claims import budget_fractions, evaluate_claims
 from benchmarks.reporting.figures import FigureOutput
 from benchmarks.reporting.tables import Table
@@ -314,8 +314,10 @@ def stored_eval_config(stored: StoredResults, key: results.RunKey) -> dict[str, 
 
 
 def stored_protocol(stored: StoredResults) -> dict[str, dict[str, Any]]:
-    """{profile: the evaluation config of its first run} (a profile evaluates every run alike)."""
-    return {stored.profile: stored_eval_config(stored, min(stored.configs, key=lambda key: key.folder_name))}
+    """{profile: the evaluation config of its first run} (a profile evaluates every run alike; a run
+    under a setting of the why studies, ``VARIANT@SETTING``, is not the common protocol)."""
+    first = min(stored.configs, key=lambda key: ("@" in key.variant, key.folder_name))
+    return {stored.profile: stored_eval_config(stored, first)}
 
 
 def dataset_blocks(
@@ -346,6 +348,24 @@ def dataset_blocks(
         files = {"figures/contact_sheet.png": png, "figures/contact_sheet.svg": svg}
         blocks.append(FigureBlock("contact_sheet", "Example tracks of the data set (the papers' GERMS figure)", png))
     return blocks, made, files
+
+
+def why_blocks(stored: StoredResults, files: dict[str, bytes]) -> list[Block]:
+    """The protocol, state and budget section (:mod:`benchmarks.reporting.why`), if any of its runs is
+    stored; its figures go into ``files`` (its tables are written as every table block is)."""
+    document = why.why_document(stored.tables)
+    if document is None:
+        return []
+    blocks: list[Block] = [Heading(2, "Why blind moves win: protocol, state and budget")]
+    blocks += [Text(paragraph) for paragraph in document.paragraphs]
+    blocks += [TableBlock(table) for table in document.tables]
+    for figure in document.figures:
+        files[f"figures/{figure.name}.png"] = figure.png
+        files[f"figures/{figure.name}.svg"] = figure.svg
+        table = figure.data.to_csv(index=False, lineterminator="\n", float_format="%.6g")
+        files[f"figures/{figure.name}.csv"] = table.encode()
+        blocks.append(FigureBlock(figure.name, figure.caption, figure.png))
+    return blocks
 
 
 def figure_blocks(outputs: Sequence[FigureOutput], stored: StoredResults) -> list[Block]:
@@ -450,6 +470,7 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     blocks += [TableBlock(table) for table in board_tables if table.name.startswith("leaderboard_")]
     if board_missing:
         blocks.append(Text("Not run: " + "; ".join(board_missing) + "."))
+    blocks += why_blocks(stored, files)
     blocks += figure_blocks(outputs, stored)
     blocks += data_blocks
 

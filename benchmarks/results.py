@@ -61,6 +61,7 @@ import pandas as pd
 
 from aorbench.errors import AorError
 from aorbench.policy import Policy, load_policy, save_policy
+from benchmarks import settings
 from benchmarks.catalog import import_policy_types
 from benchmarks.profiles import PROFILES
 
@@ -738,11 +739,15 @@ def require_one_protocol(configs: dict[RunKey, dict[str, Any]], where: str = "th
     """AorError (one line) if the runs' stored evaluation configs differ beyond the run seed: a
     report over runs scored under different protocols (``--set eval.*``) would compare apples
     with oranges."""
-    seen: dict[str, list[RunKey]] = {}
+    by_setting: dict[str, dict[str, list[RunKey]]] = {}
     for key, config in configs.items():
         protocol = {k: v for k, v in (config.get("eval_config") or {}).items() if k not in PROTOCOL_FREE_FIELDS}
-        seen.setdefault(json.dumps(protocol, sort_keys=True), []).append(key)
-    if len(seen) <= 1:
+        # A protocol-study setting (``ours@first-frame``) changes the protocol on purpose: its runs
+        # are held to their own setting's protocol, the common runs to the common one.
+        setting = key.variant.partition(settings.MARK)[2]
+        by_setting.setdefault(setting, {}).setdefault(json.dumps(protocol, sort_keys=True), []).append(key)
+    seen = next((group for group in by_setting.values() if len(group) > 1), None)
+    if seen is None:
         return
     protocols = [json.loads(text) for text in seen]
     differing = sorted({name for p in protocols for name in p if len({json.dumps(q.get(name)) for q in protocols}) > 1})

@@ -1,0 +1,206 @@
+"""The protocol, state and budget studies: settings as variants, shared runs, and a smoke of each."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from aorbench.errors import ConfigError
+from benchmarks import ablation, catalog, replicate, results
+from benchmarks.profiles import get_profile
+from benchmarks.reporting import why
+from benchmarks.reporting.claims import CLAIMS
+from benchmarks.results import ResultTables
+from benchmarks.running.grid import DatasetRef, resolve_run
+from benchmarks.settings import SETTINGS, join_variant, split_variant
+from benchmarks.studies import WHY_STUDIES, get_study, resolve
+from tests.conftest import SMALL_SYNTH
+
+DATA = DatasetRef("synth", "0" * 64)
+
+
+def spec(method: str, variant: str, profile: str = "quick"):
+    return resolve_run(catalog.get_entry(method), variant, get_profile(profile), "left", 0, DATA, {})
+
+
+def test_variant_names_carry_the_setting():
+    assert split_variant("ours@first-frame") == ("ours", SETTINGS["first-frame"])
+    assert split_variant("ours") == ("ours", SETTINGS[""])
+    assert join_variant("ours", SETTINGS[""]) == "ours"
+    with pytest.raises(ConfigError, match="unknown setting"):
+        split_variant("ours@sideways")
+    with pytest.raises(ConfigError, match="no variant"):
+        catalog.get_entry("td3_vtm").check_variant("theirs@first-frame")
+
+
+@pytest.mark.parametrize(
+    ("method", "variant", "canonical"),
+    [
+        ("td3_vtm", "ours@train-T12", "ours"),  # TD3-VTM trains on T = 12 already
+        ("ppo_de", "full@train-T12", "full"),
+        ("etrpo", "e-trpo@train-T12", "e-trpo@train-T12"),  # E-TRPO trains on 10
+        ("dql", "original@train-T12", "original@train-T12"),  # DQL on 5
+        ("random", "default@position", "default"),  # a baseline reads no observation
+        ("oracle", "default@history", "default"),
+        ("random", "default@position-no-revisit", "default@no-revisit"),
+        ("random", "default@budget-10", "default"),  # and trains nothing
+        ("random", "default@train-T12", "default"),
+        ("random", "default@first-frame", "default@first-frame"),
+        ("td3_vtm", "ours@budget-10", "ours@budget-10"),
+    ],
+)
+def test_a_setting_that_changes_nothing_reads_the_common_run(method, variant, canonical):
+    assert catalog.get_entry(method).canonical_variant(variant) == canonical
+
+
+def test_settings_reach_the_training_environment_the_method_and_the_evaluation():
+    common = spec("etrpo", "e-trpo")
+    horizon = spec("etrpo", "e-trpo@train-T12")
+    assert (common.method_config["horizon"], horizon.method_config["horizon"]) == (10, 12)
+    assert horizon.training_env["env"]["horizon"] == 12 and horizon.eval_config["horizon"] == 12
+    position = spec("td3_vtm", "ours@position")
+    assert position.training_env["env"]["state"] == "belief+position"
+    assert position.eval_config["state"] == "belief+position"
+    assert position.env_overrides == {"state": "belief+position"}
+    assert common.training_env["env"]["state"] == "belief" and common.env_overrides == {}
+    first = spec("random", "default@first-frame")
+    assert first.eval_config["starts"] == "first_frame" and first.training_env is None
+    assert spec("random", "default").eval_config["starts"] == "every_frame"
+    wrap = spec("dql", "original@wrap")
+    assert wrap.method_config["boundary"] == "wrap" and wrap.training_env["env"]["boundary"] == "wrap"
+    assert wrap.eval_config["boundary"] == "wrap"
+    revisit = spec("oracle", "default@no-revisit")
+    assert revisit.eval_config["revisits"] == "no_evidence"
+    assert spec("td3_vtm", "ours@position").key.folder_name != spec("td3_vtm", "ours").key.folder_name
+
+
+def test_budget_fractions_scale_the_profiles_budget_and_the_warm_up():
+    # TD3-VTM quick: 1,000 transitions, 300 of warm-up; paper: 20,000 and 1,000.
+    assert spec("td3_vtm", "ours@budget-10").method_config["total_steps"] == 100
+    assert spec("td3_vtm", "ours@budget-10").method_config["learning_starts"] == 30
+    assert spec("td3_vtm", "ours@budget-30", "paper").method_config["total_steps"] == 6_000
+    assert spec("td3_vtm", "ours@budget-30", "paper").method_config["learning_starts"] == 300
+    assert spec("ppo_de", "full@budget-30").method_config["iterations"] == 18  # of quick's 60
+    etrpo = spec("etrpo", "e-trpo@budget-10")
+    assert (etrpo.method_config["passes"], etrpo.method_config["sequences_per_pass"]) == (2, 100)
+    assert spec("dql", "original@budget-10").method_config["iterations"] == 150
+    assert spec("dql", "original@budget-10").work == pytest.approx(spec("dql", "original").work / 10)
+
+
+def test_the_studies_are_listed_and_share_runs():
+    listing = ablation.study_listing()
+    for name in WHY_STUDIES:
+        assert name in listing
+    protocol = resolve(get_study("protocol"))
+    pairs = {(entry.method, entry.variant) for entry in protocol}
+    # 4 planners and 5 baselines under 5 settings; TD3-VTM's and PPO-DE's train-T12 runs are their
+    # common ones, and so are the baselines' (they train nothing).
+    assert len(protocol) == 45 and len(pairs) == 45 - 2 - 5
+    groups = {entry.group for entry in protocol}
+    assert len(groups) == 5
+
+
+@pytest.fixture(scope="module")
+def smoke_results(tmp_path_factory, small_synth):
+    """The three studies on the smoke profile in one grid (shared runs trained once), as CI runs them."""
+    folder = tmp_path_factory.mktemp("why")
+    data = [item for key, value in SMALL_SYNTH.items() for item in ("--set", f"data.{key}={value}")]
+    argv = ["--only", *WHY_STUDIES, "--profile", "smoke", "--dataset", "synth", *data]
+    argv += ["--results", str(folder / "results"), "--report-dir", str(folder / "report"), "--workers", "2"]
+    assert replicate.main(argv) == 0
+    return folder
+
+
+def test_smoke_of_each_study(smoke_results):
+    runs = results.load_runs(smoke_results / "results" / "runs")
+    stored = set(zip(runs["method"], runs["variant"], strict=True))
+    for name in WHY_STUDIES:
+        expected = {(entry.method, entry.variant) for entry in resolve(get_study(name))}
+        assert expected <= stored, name
+    assert (runs.groupby(["method", "variant"]).size() == 13).all()  # k = 0..12, one seed, one arm
+    first = runs[(runs["method"] == "random") & (runs["variant"] == "default@first-frame")]
+    assert first["n_starts"].max() == 24 * 2  # the first frame of each test track: 24 objects x 2 tracks
+    assert (smoke_results / "report").is_dir()
+
+
+# The report's section ---------------------------------------------------------------------------------
+def _runs(rows: dict[tuple[str, str], list[float]], horizon: int = 2) -> ResultTables:
+    """Runs whose accuracy is the given per-seed value at every k = 0..horizon."""
+    records = [
+        {"method": method, "variant": variant, "arm": "left", "seed": seed, "k": k, "accuracy": value, "entropy": 1.0}
+        for (method, variant), values in rows.items()
+        for seed, value in enumerate(values)
+        for k in range(horizon + 1)
+    ]
+    return ResultTables(pd.DataFrame(records), {})
+
+
+HAND = {
+    ("td3_vtm", "ours"): [0.58, 0.6, 0.62],
+    ("ppo_de", "full"): [0.55, 0.55, 0.55],
+    ("etrpo", "e-trpo"): [0.4, 0.4, 0.4],
+    ("dql", "original"): [0.45, 0.45, 0.45],
+    ("random", "default"): [0.7, 0.7, 0.7],
+    ("oracle", "default"): [0.9, 0.9, 0.9],
+    ("td3_vtm", "ours@first-frame"): [0.8, 0.8, 0.8],
+    ("ppo_de", "full@first-frame"): [0.5, 0.5, 0.5],
+    ("etrpo", "e-trpo@first-frame"): [0.5, 0.5, 0.5],
+    ("dql", "original@first-frame"): [0.5, 0.5, 0.5],
+    ("random", "default@first-frame"): [0.6, 0.6, 0.6],
+    ("oracle", "default@first-frame"): [1.0, 1.0, 1.0],
+}
+
+
+def test_best_planner_per_setting_and_overall_by_hand():
+    tables = _runs(HAND)
+    _, per_setting = why.best_per_setting(tables)
+    by_setting = {item["setting"]: item for item in per_setting}
+    common = by_setting["common protocol"]
+    assert common["best learned"] == "TD3-VTM" and common["accuracy"] == pytest.approx(0.6)
+    assert common["difference"] == pytest.approx(-0.1) and common["gap_closed"] == pytest.approx(-0.5)
+    first = by_setting["first frame of each track"]
+    assert first["difference"] == pytest.approx(0.2)
+    assert first["gap_closed"] == pytest.approx(0.5)  # (0.8 - 0.6) / (1.0 - 0.6)
+    assert first["verdict"] == "inconclusive (one seed)" or first["ci_low"] > 0  # no spread: a point CI
+    # train-T12 reads TD3-VTM's and PPO-DE's common runs: they are listed, but counted once overall.
+    assert by_setting["trained on T = 12"]["best learned"] == "TD3-VTM"
+    _, overall = why.best_overall(tables)
+    (best,) = overall
+    assert (best["best learned"], best["setting"]) == ("TD3-VTM", "first frame of each track")
+    assert best["candidates"] == 8  # 4 planners x 2 settings with runs of their own
+    assert best["confidence"] == pytest.approx(1 - 0.05 / 8)
+    assert best["verdict"] == "beats random"
+
+
+def test_the_claims_matrix_reads_each_claim_under_each_setting():
+    claim = next(claim for claim in CLAIMS if claim.id == "td3-fig5-ours")  # TD3-VTM > TRPO
+    moved = why.claim_under(claim, SETTINGS["first-frame"])
+    assert {group.resolved().variant for group in moved.groups} == {"ours@first-frame", "e-trpo@first-frame"}
+    tables = _runs(HAND)
+    matrix = why.claims_matrix(tables)
+    row = matrix.display.set_index("claim").loc["td3-fig5-ours"]
+    assert row["first frame of each track"] == "holds"  # 0.8 against 0.5 on every seed
+    assert row["common protocol"] == "holds"  # 0.58, 0.6, 0.62 against 0.4: Welch t = 17 with 2 df, decisive after Holm
+    assert row["wrap at track ends"] == "not run"
+
+
+def test_the_report_has_the_why_section(smoke_results, tmp_path):
+    from benchmarks import report
+
+    assert report.main(["--results", str(smoke_results / "results"), "--out", str(tmp_path / "report")]) == 0
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "## Why blind moves win: protocol, state and budget" in text
+    for name in ("why_best_planner", "why_best_per_setting", "why_claims_matrix"):
+        assert (tmp_path / "report" / "tables" / f"{name}.csv").exists()
+    for name in WHY_STUDIES:
+        assert (tmp_path / "report" / "figures" / f"why_{name}.png").read_bytes().startswith(b"\x89PNG")
+    matrix = pd.read_csv(tmp_path / "report" / "tables" / "why_claims_matrix.csv")
+    assert {"td3-fig5-ours", "ppo-fig9"} <= set(matrix["claim"])
+    assert set(matrix["setting"]) == {setting or "common" for setting in SETTINGS}
+    protocol = pd.read_csv(tmp_path / "report" / "tables" / "protocol.csv").set_index("field")
+    assert protocol.loc["starts", "smoke"] == "every_frame"  # the common protocol, not a setting's
+
+
+def test_no_why_section_without_its_runs():
+    tables = _runs({key: value for key, value in HAND.items() if "@" not in key[1]})
+    assert why.why_document(tables) is None
