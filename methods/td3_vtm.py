@@ -287,29 +287,36 @@ class Critic(nn.Module):
     """Q(s, a; omega): 137-512-512-1 with ReLU (sec. 4.2.1)."""
 
     def __init__(
-        self, obs_dim: int, hidden_sizes: tuple[int, ...], action_input_scale: float, precision: str = "fp32"
+        self,
+        obs_dim: int,
+        hidden_sizes: tuple[int, ...],
+        action_input_scale: float,
+        precision: str = "fp32",
+        action_dim: int = 1,
     ) -> None:
         super().__init__()
-        self.net = mlp([obs_dim + 1, *hidden_sizes, 1])
+        self.net = mlp([obs_dim + action_dim, *hidden_sizes, 1])
         self.action_input_scale = action_input_scale
         self.precision = precision
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Q values (N,) of normalised actions (N, 1) in [-1, 1], fp32 whatever the precision."""
+        """Q values (N,) of normalised actions (N, A) in [-1, 1], fp32 whatever the precision."""
         state_action = torch.cat([obs, action * self.action_input_scale], dim=-1)
         return mixed_forward(self.net, state_action, self.precision).squeeze(-1)
 
 
-def make_actor(obs_dim: int, hidden_sizes: tuple[int, ...]) -> nn.Sequential:
+def make_actor(obs_dim: int, hidden_sizes: tuple[int, ...], action_dim: int = 1) -> nn.Sequential:
     """u(s; theta): 136-512-512-1, ReLU, tanh (sec. 4.2.1); times 512 in :class:`DeterministicPolicy`."""
-    return mlp([obs_dim, *hidden_sizes, 1], output=nn.Tanh())
+    return mlp([obs_dim, *hidden_sizes, action_dim], output=nn.Tanh())
 
 
 class TD3VTM:
     """One training run of Algorithm 1: the six networks, optimisers, buffer and episode state.
 
     Actions are kept normalised to [-1, 1] inside (the actor's tanh); the environment sees them
-    times ``action_scale`` (512 joint units, sec. 4.2.1).
+    times ``action_scale``, the env's declared ``action_high`` (512 joint units, sec. 4.2.1). An
+    env may declare ``action_dim`` > 1 (e.g. a Gymnasium task through :mod:`aorbench.gym_bridge`);
+    the viewpoint-planning env has one joint and declares none.
     """
 
     def __init__(self, env: Any, config: Config, seed: int) -> None:
@@ -318,6 +325,7 @@ class TD3VTM:
         self.env = env
         self.config = config
         self.action_scale = float(env.action_high)
+        self.action_dim = int(getattr(env, "action_dim", 1))
         self.generator = torch.Generator().manual_seed(seed)
         obs_dim = env.observation_dim
         action_input_scale = self.action_scale if config.critic_action_input == "joint_units" else 1.0
@@ -325,9 +333,9 @@ class TD3VTM:
         # Algorithm 1 lines 1-2: networks with random parameters (seeded), targets as copies.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
-            self.actor = make_actor(obs_dim, config.hidden_sizes)
+            self.actor = make_actor(obs_dim, config.hidden_sizes, self.action_dim)
             self.critics = nn.ModuleList(
-                Critic(obs_dim, config.hidden_sizes, action_input_scale, config.precision)
+                Critic(obs_dim, config.hidden_sizes, action_input_scale, config.precision, self.action_dim)
                 for _ in range(config.n_critics)
             )
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
@@ -338,7 +346,7 @@ class TD3VTM:
         # Algorithm 1 line 3: the viewpoint transition buffer of capacity K.
         spec = {
             "obs": ((obs_dim,), torch.float32),
-            "action": ((1,), torch.float32),
+            "action": ((self.action_dim,), torch.float32),
             "reward": ((), torch.float32),
             "next_obs": ((obs_dim,), torch.float32),
             "terminal": ((), torch.float32),
@@ -373,7 +381,8 @@ class TD3VTM:
             action = self.actor(self.obs)
         noise = torch.randn(action.shape, generator=self.generator) * (config.exploration_noise / self.action_scale)
         action = (action + noise).clamp(-1.0, 1.0)
-        step = env.step(action.squeeze(-1) * self.action_scale)
+        move = action * self.action_scale
+        step = env.step(move.squeeze(-1) if self.action_dim == 1 else move)
 
         # Line 6: store the real transitions (episodes running when the move began) at p_max.
         active = step.active
@@ -470,7 +479,9 @@ class TD3VTM:
         self.update_stats.clear()
 
     def policy(self) -> DeterministicPolicy:
-        return DeterministicPolicy(self.env.observation_dim, self.config.hidden_sizes, self.action_scale, self.actor)
+        return DeterministicPolicy(
+            self.env.observation_dim, self.config.hidden_sizes, self.action_scale, self.actor, self.action_dim
+        )
 
 
 @register_policy("td3_vtm")
@@ -480,20 +491,28 @@ class DeterministicPolicy(Policy):
     action_kind = "continuous"
 
     def __init__(
-        self, obs_dim: int, hidden_sizes: tuple[int, ...], action_scale: float, actor: nn.Module | None = None
+        self,
+        obs_dim: int,
+        hidden_sizes: tuple[int, ...],
+        action_scale: float,
+        actor: nn.Module | None = None,
+        action_dim: int = 1,
     ) -> None:
         self.obs_dim = obs_dim
         self.hidden_sizes = tuple(hidden_sizes)
         self.action_scale = action_scale
-        self.actor = copy.deepcopy(actor) if actor is not None else make_actor(obs_dim, self.hidden_sizes)
+        self.action_dim = action_dim
+        self.actor = copy.deepcopy(actor) if actor is not None else make_actor(obs_dim, self.hidden_sizes, action_dim)
         self.actor.requires_grad_(False).eval()
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, env: Any, generator: torch.Generator) -> torch.Tensor:
-        return self.actor(obs).squeeze(-1) * self.action_scale
+        move = self.actor(obs) * self.action_scale
+        return move.squeeze(-1) if self.action_dim == 1 else move
 
     def config_dict(self) -> dict[str, Any]:
-        return {"obs_dim": self.obs_dim, "hidden_sizes": list(self.hidden_sizes), "action_scale": self.action_scale}
+        config = {"obs_dim": self.obs_dim, "hidden_sizes": list(self.hidden_sizes), "action_scale": self.action_scale}
+        return config if self.action_dim == 1 else {**config, "action_dim": self.action_dim}
 
     def networks(self) -> dict[str, nn.Module]:
         return {"actor": self.actor}
