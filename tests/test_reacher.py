@@ -1,0 +1,123 @@
+"""The thesis's Reacher: variants, the detector and its calibration, pixels, bad input, the renderer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from aorbench.cnn import conv_trunk, min_frame_size
+from aorbench.errors import AorError
+from aorbench.gym_bridge import GymVecEnv
+from aorbench.reacher import (
+    DetectedTarget,
+    ReacherConfig,
+    check_renderer,
+    detection_report,
+    make_reacher,
+    to_world,
+)
+from aorbench.record import TrainingRecord
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"observation": "depth"}, "unknown observation variant 'depth'"),
+        ({"actions": "hybrid"}, "unknown action variant 'hybrid'"),
+        ({"actions": "discrete", "bins": 1}, "bins N >= 2"),
+        ({"frame_size": 8}, "frame_size must lie in 16..1024"),
+    ],
+)
+def test_bad_input_is_one_line(fields, message):
+    with pytest.raises(AorError, match=message) as error:
+        ReacherConfig(**fields)
+    assert "\n" not in str(error.value)
+
+
+def test_a_frame_too_small_for_the_cnn_is_one_line():
+    with pytest.raises(ValueError, match="too small for the nature CNN"):
+        conv_trunk((3, 32, 32), "nature")
+    assert min_frame_size("nature") == 36 and min_frame_size("ddpg") > 16
+    assert conv_trunk((3, 36, 36), "nature")[1] == 512
+
+
+def test_feature_episode_is_128_steps_of_minus_distance_minus_control():
+    env = make_reacher(ReacherConfig())
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (10,) and obs.dtype == np.float32
+    for t in range(128):
+        action = np.array([0.5, -0.25])
+        obs, reward, terminated, truncated, info = env.step(action)
+        distance = np.linalg.norm(obs[8:10])
+        assert reward == pytest.approx(-distance - 0.3125, rel=1e-5)
+        assert info["reward_dist"] == pytest.approx(-distance, rel=1e-5)
+        assert not terminated and truncated == (t == 127)
+
+
+@pytest.mark.parametrize("bins", [5, 7, 11])
+def test_discrete_actions_are_the_product_of_n_values_per_joint(bins):
+    env = make_reacher(ReacherConfig(actions="discrete", bins=bins))
+    assert env.action_space.n == bins * bins
+    values = np.linspace(-3, 3, bins)
+    np.testing.assert_allclose(env.action(0), [values[0], values[0]])
+    np.testing.assert_allclose(env.action(bins * bins - 1), [values[-1], values[-1]])
+    np.testing.assert_allclose(env.action(bins + 2), [values[1], values[2]])
+    env.reset(seed=0)
+    _, reward, *_ = env.step(bins * bins - 1)
+    # The control penalty uses the raw value (3^2 per joint) though MuJoCo clips the torque.
+    assert reward < -18.0
+
+
+def test_detection_finds_the_target_and_maps_it_to_the_workspace():
+    report = detection_report(ReacherConfig(observation="detection"), resets=40)
+    assert report["detection_rate"] >= 0.8
+    assert report["mean_error_m"] < 0.005
+    assert report["fallbacks"] == round(40 * (1 - report["detection_rate"]))
+
+
+def test_detection_observation_replaces_the_target_and_recomputes_the_offset():
+    env = make_reacher(ReacherConfig(observation="detection"))
+    obs, _ = env.reset(seed=3)
+    truth = env.unwrapped.data.qpos[-2:]
+    tip = env.unwrapped.get_body_com("fingertip")[:2]
+    assert env.stats.missed == 0  # seed 3's target is in view
+    np.testing.assert_allclose(obs[4:6], truth, atol=0.005)
+    np.testing.assert_allclose(obs[8:10], tip - obs[4:6], atol=1e-6)
+
+
+def test_nothing_detected_falls_back_to_zero_and_is_counted():
+    env = make_reacher(ReacherConfig(observation="detection"))
+    env.reset(seed=0)
+    assert isinstance(env, DetectedTarget)
+    env.env.render = lambda: np.full((256, 256, 3), 255, np.uint8)  # an empty frame
+    missed = env.stats.missed
+    obs, *_ = env.step(np.zeros(2))
+    assert env.stats.missed == missed + 1
+    np.testing.assert_array_equal(obs[4:6], [0.0, 0.0])
+
+
+def test_homography_is_projective():
+    matrix = np.array([[2.0, 0.0, 1.0], [0.0, 2.0, -1.0], [0.0, 0.0, 2.0]])
+    np.testing.assert_allclose(to_world(matrix, np.array([3.0, 5.0])), [3.5, 4.5])
+
+
+def test_pixels_through_the_bridge_and_a_ppo_cnn():
+    from methods import ppo
+
+    config = ReacherConfig(observation="pixels", actions="discrete", bins=5, frame_size=40, episode_steps=16)
+    env = GymVecEnv(lambda: make_reacher(config), num_envs=2, seed=0)
+    assert env.observation_shape == (3, 40, 40) and env.observation_dim == 4800 and env.n_actions == 25
+    obs = env.reset()
+    assert float(obs.min()) >= 0.0 and float(obs.max()) <= 1.0 and float(obs.std()) > 0.01
+    policy = ppo.train(
+        env, ppo.Config(num_envs=2, total_steps=64, rollout_steps=32, minibatch_size=32, epochs=1), 0, TrainingRecord()
+    )
+    assert policy.act(env.reset(), env, torch.Generator()).shape == (2,)
+
+
+def test_a_missing_renderer_is_one_line_naming_the_package(monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", "osmesa-missing")
+    with pytest.raises(AorError, match="MUJOCO_GL=osmesa-missing") as error:
+        check_renderer()
+    assert "\n" not in str(error.value) and "install" in str(error.value)
