@@ -66,10 +66,11 @@ class Case:
     make_kwargs: dict[str, Any] = field(default_factory=dict)
 
 
+#: SB3's TD3 defaults but 64-64 networks and batch 128 (5x cheaper updates on a shared 2-core machine).
 OFF_POLICY = {
-    "hidden": (256, 256),
+    "hidden": (64, 64),
     "lr": 1e-3,
-    "batch_size": 256,
+    "batch_size": 128,
     "gamma": 0.99,
     "tau": 0.005,
     "learning_starts": 1000,

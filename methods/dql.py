@@ -85,6 +85,9 @@ class Config:
     """The original's momentum buffer is m <- 0.9 m + 0.1 lr g: PyTorch's dampening 0.9."""
     weight_decay: float = 5e-4
     """L2 weight decay (original)."""
+    optimizer_kind: Literal["sgd", "adam"] = "sgd"
+    """The original's SGD with momentum (``momentum``, ``momentum_dampening``, ``weight_decay``), or
+    Adam at ``lr`` (Mnih et al. use RMSProp; the thesis's Keras DQN trains with Adam)."""
     loss: Literal["rmse", "mse", "huber"] = "rmse"
     """The original minimises the root mean squared TD error; ``mse``, or ``huber`` (Mnih et al.'s
     clipped error)."""
@@ -279,13 +282,16 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> Epsilo
         torch.manual_seed(seed)
         q_net = make_q_network(env.observation_dim, config.hidden_sizes, env.n_actions)
     target_net = copy.deepcopy(q_net).requires_grad_(False)
-    optimizer = torch.optim.SGD(
-        q_net.parameters(),
-        lr=config.lr,
-        momentum=config.momentum,
-        dampening=config.momentum_dampening,
-        weight_decay=config.weight_decay,
-    )
+    if config.optimizer_kind == "adam":
+        optimizer: torch.optim.Optimizer = torch.optim.Adam(q_net.parameters(), lr=config.lr)
+    else:
+        optimizer = torch.optim.SGD(
+            q_net.parameters(),
+            lr=config.lr,
+            momentum=config.momentum,
+            dampening=config.momentum_dampening,
+            weight_decay=config.weight_decay,
+        )
     replay = UniformReplay(
         config.buffer_capacity,
         {
