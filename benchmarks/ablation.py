@@ -22,12 +22,11 @@ from aorbench.errors import cli_entry
 from benchmarks.replicate import OneLineParser, add_grid_arguments, run_cli
 from benchmarks.studies import STUDIES, StudyUnavailable, get_study, resolve
 
-
 #: Studies on Gymnasium tasks, outside the viewpoint-planning grid: name -> (module, what it replicates).
 #: Each module has its own ``main(argv)`` taking ``--profile smoke|quick|paper``.
 GYM_STUDIES: dict[str, tuple[str, str]] = {
     "thesis-reacher": ("benchmarks.thesis", "thesis (DQN/DDPG/PPO reaching), Tables 6.1-6.4, Figs. 6.1-6.4"),
-    "validation": ("benchmarks.validation", "all papers: our TD3/DDPG/PPO against Stable-Baselines3 on Gymnasium tasks"),
+    "validation": ("benchmarks.validation", "all papers: our TD3/DDPG/PPO against SB3's on Gymnasium tasks"),
 }
 
 

@@ -10,6 +10,7 @@ difference lies within the seeds' spread, ``not run`` when a cell it needs was n
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 from typing import Any
@@ -168,9 +169,9 @@ def _order(values: list[dict[str, Any] | None], key: str) -> str:
         return "inconclusive"
     means = [v[key] for v in values]
     spread = max(v[f"{key}_std"] if f"{key}_std" in v else v["converged_std"] for v in values)
-    if all(a > b for a, b in zip(means, means[1:], strict=False)):
+    if all(a > b for a, b in itertools.pairwise(means)):
         return "holds"
-    if all(abs(a - b) <= spread for a, b in zip(means, means[1:], strict=False)):
+    if all(abs(a - b) <= spread for a, b in itertools.pairwise(means)):
         return "inconclusive"
     return "fails"
 
@@ -216,9 +217,10 @@ def claims(summary: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, An
     add(
         "C5",
         "For DDPG, sample efficiency ranks feature > detection > pixels.",
-        "AUC decreases feature, detection, pixels",
-        _order(ddpg, "auc") if ddpg[2] else ("not run" if ddpg[0] is None or ddpg[1] is None else "not run"),
-        ", ".join(f"{o}: {v['auc']:.1f}" for o, v in zip(OBSERVATIONS, ddpg, strict=True) if v) or "-",
+        "AUC decreases feature, detection, pixels (feature > detection alone while pixels cannot run)",
+        _order(ddpg if ddpg[2] else ddpg[:2], "auc"),
+        ", ".join(f"{o}: {v['auc']:.1f}" for o, v in zip(OBSERVATIONS, ddpg, strict=True) if v)
+        + ("" if ddpg[2] else f"; pixels: {NOT_RUNNABLE[('ddpg', 'pixels')]}"),
     )
     ppo_d = [_get(summary, "6.3", "feature", b) for b in BINS]
     if any(v is None for v in ppo_d):
