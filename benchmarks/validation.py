@@ -1,11 +1,11 @@
-"""The suite's TD3, DDPG, PPO and DQN against Stable-Baselines3's on standard Gymnasium tasks.
+"""The suite's TD3, DDPG and PPO against Stable-Baselines3's on standard Gymnasium tasks.
 
     python -m benchmarks.validation --profile quick            # Pendulum-v1, 5 seeds, both sides
     python -m benchmarks.validation --profile smoke --cases pendulum-td3
 
 A gap between our implementation and SB3's at the same budget, networks, hyper-parameters and
 seeds is a bug in code the viewpoint-planning results rest on (the replay buffer, the TD3/DDPG
-update, the PPO loss, the DQN target), so each case trains both on the same task through the same
+update, the PPO loss), so each case trains both on the same task through the same
 evaluation: ours through :class:`aorbench.gym_bridge.GymVecEnv`, SB3 on the same Gymnasium env.
 A case's hyper-parameters are one dict each side reads (SB3 scales action noise by the action
 bound, ours takes it in action units: the case converts). What differs and cannot be matched is
@@ -42,6 +42,12 @@ DIFFERENCES: dict[str, str] = {
         "SB3's off-policy algorithms act uniformly at random for learning_starts steps; ours act with the "
         "(untrained) actor plus exploration noise from the first step (TD3-VTM's Algorithm 1 has no random warm-up)."
     ),
+    "dqn": (
+        "Both DQNs use Adam, the Huber loss, epsilon annealed linearly from 1 over the same fraction of the run, "
+        "one update per step and hard target copies every 500 steps; SB3's gradient clipping (10) is switched "
+        "off as ours has none. SB3 copies the target by its own step counter, ours by iterations: the same with "
+        "one env."
+    ),
     "initialisation": (
         "Ours and SB3 build the same layers in the same order from torch.manual_seed(seed), so at equal seeds the "
         "TD3/DDPG actors start from identical weights (checked: equal actions before training)."
@@ -62,7 +68,7 @@ class Case:
     params: dict[str, Any] = field(default_factory=dict)
     num_envs: int = 1
     discrete_bins: int = 0
-    """dqn: each action dimension discretised into this many values (gymnasium DiscretizeAction)."""
+    """> 0: each action dimension discretised into this many values (gymnasium DiscretizeAction)."""
     make_kwargs: dict[str, Any] = field(default_factory=dict)
 
 
@@ -92,6 +98,18 @@ PENDULUM_PPO = {
     "max_grad_norm": 0.5,
 }
 
+#: DQN on Pendulum's torque discretised into 5 values: Adam, Huber loss, hard target copies.
+PENDULUM_DQN = {
+    "hidden": (64, 64),
+    "lr": 1e-3,
+    "batch_size": 64,
+    "gamma": 0.99,
+    "learning_starts": 1000,
+    "target_update": 500,
+    "exploration_fraction": 0.2,
+    "final_eps": 0.05,
+}
+
 CASES: dict[str, Case] = {
     case.name: case
     for case in (
@@ -99,6 +117,14 @@ CASES: dict[str, Case] = {
         Case("pendulum-ddpg", "Pendulum-v1", "ddpg", {"smoke": 600, "quick": 10_000, "paper": 20_000}, OFF_POLICY),
         Case(
             "pendulum-ppo", "Pendulum-v1", "ppo", {"smoke": 2048, "quick": 100_000, "paper": 200_000}, PENDULUM_PPO, 4
+        ),
+        Case(
+            "pendulum-dqn",
+            "Pendulum-v1",
+            "dqn",
+            {"smoke": 600, "quick": 20_000, "paper": 50_000},
+            PENDULUM_DQN,
+            discrete_bins=5,
         ),
         Case(
             "reacher-td3", "Reacher-v5", "td3", {"smoke": 600, "quick": 30_000, "paper": 100_000}, OFF_POLICY
@@ -176,6 +202,33 @@ def train_ours(case: Case, steps: int, seed: int, env: GymVecEnv):
             total_steps=steps,
         )
         return ppo.train(env, config, seed, TrainingRecord())
+    if case.algo == "dqn":
+        from methods import dql
+
+        config = dql.Config(
+            hidden_sizes=tuple(p["hidden"]),
+            gamma=p["gamma"],
+            horizon=env.horizon,
+            num_envs=env.num_envs,
+            iterations=steps // env.num_envs,
+            batch_size=p["batch_size"],
+            epsilon_start=1.0,
+            epsilon_end=p["final_eps"],
+            epsilon_anneal_fraction=p["exploration_fraction"],
+            test_epsilon=0.0,
+            lr=p["lr"],
+            lr_decay=1.0,
+            lr_floor=p["lr"],
+            optimizer_kind="adam",
+            weight_decay=0.0,
+            loss="huber",
+            buffer_capacity=max(steps, p["learning_starts"]),
+            learning_starts=p["learning_starts"],
+            target_update_every=p["target_update"],
+            bootstrap_at_horizon=True,
+            log_every=max(steps // 20, 1),
+        )
+        return dql.train(env, config, seed, TrainingRecord())
     raise AorError(f"unknown algorithm {case.algo!r}")
 
 
@@ -232,6 +285,27 @@ def train_sb3(case: Case, steps: int, seed: int):
                 "net_arch": {"pi": list(p["hidden"]), "vf": list(p["hidden"])},
                 "activation_fn": torch.nn.Tanh,
             },
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+    elif case.algo == "dqn":
+        model = sb3.DQN(
+            "MlpPolicy",
+            vec,
+            learning_rate=p["lr"],
+            buffer_size=max(steps, p["learning_starts"]),
+            learning_starts=p["learning_starts"],
+            batch_size=p["batch_size"],
+            gamma=p["gamma"],
+            train_freq=1,
+            gradient_steps=1,
+            target_update_interval=p["target_update"],
+            exploration_fraction=p["exploration_fraction"],
+            exploration_initial_eps=1.0,
+            exploration_final_eps=p["final_eps"],
+            max_grad_norm=1e9,  # ours clips no gradient
+            policy_kwargs={"net_arch": list(p["hidden"])},
             seed=seed,
             device="cpu",
             verbose=0,
@@ -352,6 +426,8 @@ def markdown(summary: list[dict[str, Any]]) -> str:
 
 def main_run(cases: list[str], profile: str, seeds: list[int], sides: list[str], out: Path, eval_episodes: int) -> int:
     out.mkdir(parents=True, exist_ok=True)
+    # torch imports the optimisers' machinery on the first Adam (seconds): not inside a run's wall time.
+    torch.optim.Adam([torch.nn.Parameter(torch.zeros(1))])
     rows = []
     for name in cases:
         if name not in CASES:
