@@ -21,6 +21,7 @@ code's scripts and published curves support, PPO continuous 5e5, 256x256 frames)
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import sys
 import time
@@ -304,7 +305,9 @@ def _find(env, kind):
     return None
 
 
-def run_study(profile_name: str, out: Path, report_dir: Path) -> int:
+def run_study(profile_name: str, out: Path, report_dir: Path, only: str | None = None) -> int:
+    """Train the profile's cells (``only``: comma-separated shell patterns of cell names), then
+    build the report from every run stored for the profile."""
     if profile_name not in PROFILES:
         raise AorError(f"unknown profile {profile_name!r} (choose from {', '.join(PROFILES)})")
     profile = PROFILES[profile_name]
@@ -318,6 +321,11 @@ def run_study(profile_name: str, out: Path, report_dir: Path) -> int:
         detection_path.write_text(json.dumps(report))
         print(f"detection: {report['detection_rate']:.3f} found, mean error {report['mean_error_m'] * 1000:.2f} mm")
     cells = [c for c in all_cells() if c.runnable and (profile.cells is None or c.name in profile.cells)]
+    if only:
+        patterns = only.split(",")
+        cells = [c for c in cells if any(fnmatch.fnmatch(c.name, p) for p in patterns)]
+        if not cells:
+            raise AorError(f"--cells {only!r} matches no cell of profile {profile_name!r}")
     for cell in cells:
         for seed in profile.seeds:
             path = runs / f"{cell.name}-seed{seed}.json"
@@ -341,8 +349,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile", default="quick", help=f"one of {', '.join(PROFILES)}")
     parser.add_argument("--out", type=Path, default=Path("results/thesis"))
     parser.add_argument("--report-dir", type=Path, default=Path("paper_tables/thesis"))
+    parser.add_argument("--cells", help="only these cells: comma-separated patterns, e.g. 'ppo-*,dqn-feature-*'")
     args = parser.parse_args(argv)
-    return run_study(args.profile, args.out, args.report_dir)
+    return run_study(args.profile, args.out, args.report_dir, args.cells)
 
 
 if __name__ == "__main__":

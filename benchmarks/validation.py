@@ -113,8 +113,8 @@ PENDULUM_DQN = {
 CASES: dict[str, Case] = {
     case.name: case
     for case in (
-        Case("pendulum-td3", "Pendulum-v1", "td3", {"smoke": 600, "quick": 10_000, "paper": 20_000}, OFF_POLICY),
-        Case("pendulum-ddpg", "Pendulum-v1", "ddpg", {"smoke": 600, "quick": 10_000, "paper": 20_000}, OFF_POLICY),
+        Case("pendulum-td3", "Pendulum-v1", "td3", {"smoke": 400, "quick": 10_000, "paper": 20_000}, OFF_POLICY),
+        Case("pendulum-ddpg", "Pendulum-v1", "ddpg", {"smoke": 400, "quick": 10_000, "paper": 20_000}, OFF_POLICY),
         Case(
             "pendulum-ppo", "Pendulum-v1", "ppo", {"smoke": 2048, "quick": 100_000, "paper": 200_000}, PENDULUM_PPO, 4
         ),
@@ -122,12 +122,12 @@ CASES: dict[str, Case] = {
             "pendulum-dqn",
             "Pendulum-v1",
             "dqn",
-            {"smoke": 600, "quick": 20_000, "paper": 50_000},
+            {"smoke": 400, "quick": 20_000, "paper": 50_000},
             PENDULUM_DQN,
             discrete_bins=5,
         ),
         Case(
-            "reacher-td3", "Reacher-v5", "td3", {"smoke": 600, "quick": 30_000, "paper": 100_000}, OFF_POLICY
+            "reacher-td3", "Reacher-v5", "td3", {"smoke": 400, "quick": 30_000, "paper": 100_000}, OFF_POLICY
         ),
         Case(
             "reacher-ppo",
@@ -154,6 +154,11 @@ def make_env_fn(case: Case):
     return make
 
 
+def warm_up(params: dict[str, Any], steps: int) -> int:
+    """Steps before the first update: the case's, or a quarter of a shorter (smoke) run."""
+    return min(params["learning_starts"], steps // 4)
+
+
 # Ours ------------------------------------------------------------------------------------------------
 def train_ours(case: Case, steps: int, seed: int, env: GymVecEnv):
     p = case.params
@@ -171,7 +176,7 @@ def train_ours(case: Case, steps: int, seed: int, env: GymVecEnv):
             gamma=p["gamma"],
             tau=p["tau"],
             buffer_capacity=max(steps, p["batch_size"]),
-            learning_starts=p["learning_starts"],
+            learning_starts=warm_up(p, steps),
             exploration_noise=p["noise"] * bound,
             policy_noise=p["target_noise"] * bound,
             noise_clip=p["target_clip"] * bound,
@@ -222,8 +227,8 @@ def train_ours(case: Case, steps: int, seed: int, env: GymVecEnv):
             optimizer_kind="adam",
             weight_decay=0.0,
             loss="huber",
-            buffer_capacity=max(steps, p["learning_starts"]),
-            learning_starts=p["learning_starts"],
+            buffer_capacity=max(steps, warm_up(p, steps)),
+            learning_starts=warm_up(p, steps),
             target_update_every=p["target_update"],
             bootstrap_at_horizon=True,
             log_every=max(steps // 20, 1),
@@ -249,7 +254,7 @@ def train_sb3(case: Case, steps: int, seed: int):
         common = dict(
             learning_rate=p["lr"],
             buffer_size=max(steps, p["batch_size"]),
-            learning_starts=p["learning_starts"],
+            learning_starts=warm_up(p, steps),
             batch_size=p["batch_size"],
             tau=p["tau"],
             gamma=p["gamma"],
@@ -294,8 +299,8 @@ def train_sb3(case: Case, steps: int, seed: int):
             "MlpPolicy",
             vec,
             learning_rate=p["lr"],
-            buffer_size=max(steps, p["learning_starts"]),
-            learning_starts=p["learning_starts"],
+            buffer_size=max(steps, warm_up(p, steps)),
+            learning_starts=warm_up(p, steps),
             batch_size=p["batch_size"],
             gamma=p["gamma"],
             train_freq=1,

@@ -37,14 +37,14 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
 
 
 def test_validation_smoke_trains_both_sides(tmp_path):
-    code = ablation.main(["validation", "--profile", "smoke", "--cases", "pendulum-td3,pendulum-ppo",
+    code = ablation.main(["validation", "--profile", "smoke", "--cases", "pendulum-td3,pendulum-ppo,pendulum-dqn",
                           "--seeds", "1", "--out", str(tmp_path)])  # fmt: skip
     assert code == 0
     summary = json.loads((tmp_path / "summary-smoke.json").read_text())
-    assert [line["case"] for line in summary] == ["pendulum-td3", "pendulum-ppo"]
+    assert [line["case"] for line in summary] == ["pendulum-td3", "pendulum-ppo", "pendulum-dqn"]
     assert all(line["verdict"] in ("ok", "worse") for line in summary)
     row = json.loads((tmp_path / "pendulum-td3-ours-smoke-seed0.json").read_text())
-    assert row["steps"] == 600 and len(row["curve_returns"]) == 3
+    assert row["steps"] == 400 and len(row["curve_returns"]) == 2
 
 
 def _row(side: str, value: float, seed: int) -> dict:
