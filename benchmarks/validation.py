@@ -450,6 +450,12 @@ def main_run(cases: list[str], profile: str, seeds: list[int], sides: list[str],
                 rows.append(row)
                 final, wall = row["final_return"], row["wall_s"]
                 print(f"{name} {side} seed {seed}: final {final:.1f} in {wall:.0f} s", flush=True)
+    # The summary covers every case stored for this profile, not only this invocation's.
+    names = {(r["case"], r["side"], r["seed"]) for r in rows}
+    for path in sorted(out.glob(f"*-{profile}-seed*.json")):
+        row = json.loads(path.read_text())
+        if (row["case"], row["side"], row["seed"]) not in names:
+            rows.append(row)
     summary = summarise(rows)
     (out / f"summary-{profile}.json").write_text(json.dumps(summary, indent=1))
     table = markdown(summary)
