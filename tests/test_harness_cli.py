@@ -167,7 +167,7 @@ def test_calibrated_estimates_scale_with_work_and_starts(example_registered):
 def test_ablation_list_names_every_study_with_its_figure(capsys):
     assert ablation.main(["--list"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert [line.split()[0] for line in out] == list(STUDIES)
+    assert [line.split()[0] for line in out] == [*STUDIES, *ablation.GYM_STUDIES]
     assert any(line.startswith("vtm") and "Fig. 8" in line for line in out)
     assert any(line.startswith("exploration") and "PPO-DE" in line and "Fig. 7" in line for line in out)
 
