@@ -313,6 +313,12 @@ def run_study(profile_name: str, out: Path, report_dir: Path, only: str | None =
     profile = PROFILES[profile_name]
     runs = out / profile_name
     runs.mkdir(parents=True, exist_ok=True)
+    cells = [c for c in all_cells() if c.runnable and (profile.cells is None or c.name in profile.cells)]
+    if only:
+        patterns = only.split(",")
+        cells = [c for c in cells if any(fnmatch.fnmatch(c.name, p) for p in patterns)]
+        if not cells:
+            raise AorError(f"--cells {only!r} matches no cell of profile {profile_name!r}")
     detection_path = runs / "detection.json"
     if not detection_path.exists():
         start = time.perf_counter()
@@ -320,12 +326,6 @@ def run_study(profile_name: str, out: Path, report_dir: Path, only: str | None =
         report["wall_s"] = time.perf_counter() - start
         detection_path.write_text(json.dumps(report))
         print(f"detection: {report['detection_rate']:.3f} found, mean error {report['mean_error_m'] * 1000:.2f} mm")
-    cells = [c for c in all_cells() if c.runnable and (profile.cells is None or c.name in profile.cells)]
-    if only:
-        patterns = only.split(",")
-        cells = [c for c in cells if any(fnmatch.fnmatch(c.name, p) for p in patterns)]
-        if not cells:
-            raise AorError(f"--cells {only!r} matches no cell of profile {profile_name!r}")
     for cell in cells:
         for seed in profile.seeds:
             path = runs / f"{cell.name}-seed{seed}.json"

@@ -73,3 +73,16 @@ def test_claim_order_rule():
     assert thesis_report._order([{**entry, "auc": 0.0}, {**entry, "auc": 3.0}], "auc") == "fails"
     assert thesis_report._order([{**entry, "auc": 0.0}, {**entry, "auc": 0.5}], "auc") == "inconclusive"
     assert thesis_report._order([None, {**entry, "auc": 0.5}], "auc") == "not run"
+
+
+def test_bad_study_input_is_one_line(tmp_path, capsys):
+    assert ablation.main(["thesis-reacher", "--profile", "huge", "--out", str(tmp_path)]) == 2
+    assert ablation.main(["thesis-reacher", "--profile", "smoke", "--cells", "sac-*", "--out", str(tmp_path)]) == 2
+    assert ablation.main(["validation", "--profile", "smoke", "--cases", "nope", "--out", str(tmp_path)]) == 2
+    errors = capsys.readouterr().err.strip().splitlines()
+    assert errors == [
+        "error: unknown profile 'huge' (choose from smoke, quick, paper)",
+        "error: --cells 'sac-*' matches no cell of profile 'smoke'",
+        errors[2],
+    ]
+    assert errors[2].startswith("error: unknown validation case 'nope'")
