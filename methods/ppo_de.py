@@ -85,6 +85,14 @@ class Config:
     """Unstated: iterations per unit of the stage time t of eq. 8. None: 100 x iterations / 4200,
     i.e. t in hundreds of iterations at the paper's L = 4200, and the same schedule compressed in
     proportion when a profile shortens training (see INTERPRETATIONS)."""
+    sigma_floor: float | None = 8.0
+    """Not the paper's: AERC's last stage. Once eq. 8's sigma_H(t) falls below this floor (joint
+    units; from iteration 3000 of 4200 at the paper's numbers, where sigma_H < 0 and eq. 7 gives
+    c = -c_div for good), sigma(s) is bounded below by it, sigma(s) = max(sigma_net(s), floor), in
+    training and in the trained policy: the shrinking of the last stage ends at a near-deterministic
+    policy instead of sigma -> 0 (KL and policy-ratio explosion, NaN). The default 8 is the smallest
+    positive lower bound eq. 8 reaches (106 - 7 x 14). None: eq. 7-8 as written, unbounded.
+    Applies only to the adaptive schedule with the sigma network (``full``)."""
 
     # ILDDE (eq. 13, sec. 5.3) -----------------------------------------------------------------------
     ildde_sigma_0: float = 120.0
@@ -151,6 +159,8 @@ class Config:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)}")
         if self.ildde_sigma_final >= self.ildde_sigma_0:
             raise ValueError("eq. 13 needs ildde_sigma_final < ildde_sigma_0")
+        if self.sigma_floor is not None and self.sigma_floor <= 0:
+            raise ValueError(f"sigma_floor must be positive, got {self.sigma_floor}")
         if self.stage_time_unit is not None and self.stage_time_unit <= 0:
             raise ValueError(f"stage_time_unit must be positive, got {self.stage_time_unit}")
         if self.ildde_duration is not None and self.ildde_duration < 1:
@@ -220,6 +230,19 @@ INTERPRETATIONS: dict[str, str] = {
         "training time'; a number fixes the unit. A compressed schedule is not figure 3's: sigma "
         "moves at a rate set by Adam's step size (1e-4), and from the network's initial ~0.7 it needs "
         "a few hundred iterations to reach the first stage's bounds."
+    ),
+    "sigma_floor": (
+        "Eq. 8's bounds keep falling by sigma_Delta per stage: at the paper's numbers (t in hundreds of "
+        "iterations) sigma_H < 0 from iteration 3000, so eq. 7 gives c = -c_div for the last 1200 iterations "
+        "and nothing bounds -c log(sigma) from below. Measured at paper budget on synth, sigma-bar fell to "
+        "0.4 joint units with approx-KL spikes up to 45, and c = -0.3 held drove sigma below 1e-8 and the "
+        "loss to NaN within ~150 iterations. The paper wants the policy to end near-deterministic, not "
+        "degenerate, so the last stage has a floor (sigma_floor, default 8 joint units, the smallest positive "
+        "lower bound eq. 8 itself reaches): once sigma_H(t) < sigma_floor, sigma(s) = max(sigma_net(s), "
+        "sigma_floor) in training and in the trained policy, while eq. 7 goes on as written (c = -c_div "
+        "pulls every state's sigma down onto the floor). A sigma of 8 units is 1.6% of the largest move and "
+        "about half a frame's spacing (~14 units), so the sampled move lands on or next to the mean's frame. "
+        "sigma_floor=None is the literal, unbounded reading."
     ),
     "stage_width": (
         "Eq. 8's rounding operator [.] (with [1/3] = 0) is taken as floor, so that the first stage "
@@ -375,12 +398,22 @@ class PPODE:
         """t of eq. 8 at the start of the current iteration (iterations done / stage unit)."""
         return self.iterations / self.config.stage_unit
 
+    def std_floor(self) -> float | None:
+        """The last stage's sigma floor (see ``Config.sigma_floor``) at the current training time, or None."""
+        config = self.config
+        if config.sigma_floor is None or config.entropy_schedule != "adaptive" or self.std_net is None:
+            return None
+        _, high = stage_bounds(self.stage_time(), config)
+        return config.sigma_floor if high < config.sigma_floor else None
+
     def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(mu(s), sigma(s)) of eq. 5, each (B,): the sigma network, BL's constant or eq. 13."""
         precision = self.config.precision
         mean = mixed_forward(self.mean_net, obs, precision).squeeze(-1)
         if self.std_net is not None:
-            return mean, mixed_forward(self.std_net, obs, precision).squeeze(-1)
+            std = mixed_forward(self.std_net, obs, precision).squeeze(-1)
+            floor = self.std_floor()
+            return mean, std if floor is None else std.clamp_min(floor)
         if self.config.std == "fixed":
             return mean, torch.full_like(mean, self.config.fixed_std)
         return mean, torch.full_like(mean, linear_decay_std(self.iterations, self.config))
@@ -390,6 +423,7 @@ class PPODE:
         """One outer iteration of Algorithm 1; returns the row of the training record."""
         config = self.config
         t = self.stage_time()
+        floor = self.std_floor()  # the last stage's sigma floor (Config.sigma_floor), or None
 
         # Lines 3-5: theta_old = theta; run pi_theta_old for T moves in each of N trajectories.
         rollout, stds = self.collect()
@@ -426,6 +460,7 @@ class PPODE:
             "sigma_low": low,
             "sigma_high": high,
             "entropy_coef": c,
+            "sigma_floor": 0.0 if floor is None else floor,
             **policy_stats,
             "value_loss": value_loss,
         }
@@ -496,6 +531,7 @@ class PPODE:
             action_scale=self.action_scale,
             constant_std=constant,
             action=self.config.eval_action,
+            min_std=self.std_floor() if constant is None else None,
             mean_net=self.mean_net,
             std_net=self.std_net,
         )
@@ -505,7 +541,8 @@ class PPODE:
 class GaussianPolicy(Policy):
     """a ~ N(mu(s), sigma(s)^2) (end of sec. 4.4), or a = mu(s) with ``action="mean"``.
 
-    sigma is the sigma network, or ``constant_std`` when the variant has none (BL, ILDDE).
+    sigma is the sigma network, or ``constant_std`` when the variant has none (BL, ILDDE); a
+    ``min_std`` (the last stage's floor, ``Config.sigma_floor``) bounds the network's sigma below.
     """
 
     action_kind = "continuous"
@@ -519,6 +556,7 @@ class GaussianPolicy(Policy):
         action: str = "sample",
         mean_net: nn.Module | None = None,
         std_net: nn.Module | None = None,
+        min_std: float | None = None,
     ) -> None:
         if action not in ("sample", "mean"):
             raise ValueError(f"action must be 'sample' or 'mean', got {action!r}")
@@ -527,6 +565,7 @@ class GaussianPolicy(Policy):
         self.action_scale = action_scale
         self.constant_std = constant_std
         self.action = action
+        self.min_std = min_std
         if mean_net is None:
             mean_net = make_mean_net(obs_dim, hidden_size, action_scale)
         self.mean_net = copy.deepcopy(mean_net).requires_grad_(False).eval()
@@ -541,7 +580,12 @@ class GaussianPolicy(Policy):
         mean = self.mean_net(obs).squeeze(-1)
         if self.action == "mean":
             return mean
-        std = self.std_net(obs).squeeze(-1) if self.std_net is not None else self.constant_std
+        if self.std_net is None:
+            std = self.constant_std
+        else:
+            std = self.std_net(obs).squeeze(-1)
+            if self.min_std is not None:
+                std = std.clamp_min(self.min_std)
         return mean + std * torch.randn(mean.shape, generator=generator)
 
     def config_dict(self) -> dict[str, Any]:
@@ -551,6 +595,7 @@ class GaussianPolicy(Policy):
             "action_scale": self.action_scale,
             "constant_std": self.constant_std,
             "action": self.action,
+            "min_std": self.min_std,
         }
 
     def networks(self) -> dict[str, nn.Module]:

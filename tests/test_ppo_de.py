@@ -125,6 +125,62 @@ def test_logged_coefficient_follows_eq_7_in_a_run(small_synth):
     assert rows[0]["entropy_coef"] == 0.3  # softplus of a fresh network is far below 106
 
 
+# AERC's last stage: the whole schedule, compressed -------------------------------------------------
+def test_the_whole_eq_8_schedule_stays_finite_and_ends_on_the_sigma_floor(small_synth):
+    # stage_time_unit = 3 iterations: 126 iterations run eq. 8's t over 0..42 as L = 4200 does at the
+    # paper's unit of 100, with every phase: the delayed first stage [106, 120], the descending stages,
+    # sigma_L < 0 < sigma_H (t in [27, 30)) and sigma_H < 0 (t >= 30), where eq. 7 gives c = -c_div for
+    # good. policy_lr = 3e-3 (30x the paper's) lets the 64-unit sigma network grow to ~8 by t = 27, so
+    # the last stage really pulls sigma down onto the floor.
+    tracks = TrackSet.from_dataset(small_synth, "left", "train")
+    compressed = {"iterations": 126, "stage_time_unit": 3.0, "policy_lr": 3e-3}
+    run = make_run(tracks, **compressed)
+    rows = [run.iteration() for _ in range(126)]
+    lows = [row["sigma_low"] for row in rows]
+    highs = [row["sigma_high"] for row in rows]
+    assert lows[0] == 106 and lows.count(106) == 18  # T_M + T_W = 6 units = 18 iterations
+    assert any(0 < low < 106 for low in lows)
+    assert any(low < 0 < high for low, high in zip(lows, highs, strict=True))
+    assert sum(high < 0 for high in highs) == 36  # t = 30..42
+    assert all(math.isfinite(value) for row in rows for value in row.values())
+
+    floor = run.config.sigma_floor
+    assert floor == 8.0
+    last = [row for row in rows if row["sigma_high"] < floor]
+    assert len(last) == 36 and all(row["sigma_floor"] == floor for row in last)
+    assert all(row["entropy_coef"] == -0.3 for row in last)  # eq. 7 as written
+    sigma = [row["sigma_bar"] for row in last]
+    assert min(sigma) >= floor and min(sigma) < floor * 1.01  # pulled down onto the floor, not below
+    # No KL explosion: the k3 approx-KL of every last-stage iteration stays below 0.05.
+    assert max(row["approx_kl"] for row in last) < 0.05
+    assert run.policy().min_std == floor
+
+    # The literal reading (no floor) on the same run shrinks sigma well below it, the KL rising as it does.
+    literal = make_run(tracks, sigma_floor=None, **compressed)
+    literal_rows = [literal.iteration() for _ in range(126)]
+    assert literal_rows[-1]["sigma_bar"] < 0.5 * floor
+    assert max(row["approx_kl"] for row in literal_rows[-12:]) > 0.1
+    assert literal.policy().min_std is None
+
+
+def test_the_floor_bounds_the_trained_policy_and_is_stored(small_synth, tmp_path):
+    tracks = TrackSet.from_dataset(small_synth, "left", "train")
+    policy = make_run(tracks).policy()
+    floored = ppo_de.GaussianPolicy(
+        **{**policy.config_dict(), "min_std": 50.0}, mean_net=policy.mean_net, std_net=policy.std_net
+    )
+    obs = torch.softmax(torch.randn(4096, tracks.n_classes, generator=torch.Generator().manual_seed(0)), dim=1)
+    noise = floored.act(obs, None, torch.Generator().manual_seed(1)) - floored.mean_net(obs).squeeze(-1)
+    assert noise.std().item() == pytest.approx(50.0, rel=0.05)  # the fresh network's sigma is ~0.7
+    save_policy(floored, tmp_path / "policy.pt")
+    assert load_policy(tmp_path / "policy.pt").min_std == 50.0
+    for variant in ("BL+SSDN", "c=0.3", "ILDDE"):  # the floor is AERC's only
+        config = replace_checked(Config(**TINY), {**ppo_de.VARIANTS[variant], "iterations": 1, "stage_time_unit": 0.01})
+        spec = ppo_de.training_env(config)
+        run = PPODE(ViewpointPlanningVecEnv(tracks, spec.env, spec.num_envs), config, 0)
+        assert run.std_floor() is None
+
+
 # ILDDE, eq. 13 -------------------------------------------------------------------------------------
 def test_linear_decay_schedule():
     config = Config(std="linear_decay")  # sigma_0 = 120, sigma_L = 0.1, T_L = L = 4200
