@@ -91,10 +91,17 @@ _TD3_COMPARISON = (
     Entry("etrpo", None, "TRPO"),
     Entry("td3_vtm", "ours", "Ours (TD3-VTM)"),
 )
+#: TD3-VTM with eq. 11's rho divided by its minibatch maximum (the usual prioritised-replay reading).
+MAXNORM_LABEL = "Ours (rho / max rho)"
 _CAPACITY = tuple(
     Entry("td3_vtm", variant, label, group=f"K = {k}")
     for k in ("1e4", "1e5", "1e6")
-    for variant, label in ((f"ours-K{k}", "Ours"), (f"woBC-K{k}", "Ours-woBC"), ("woVTM", "Ours-woVTM"))
+    for variant, label in (
+        (f"ours-K{k}", "Ours"),
+        (f"maxnorm-K{k}", MAXNORM_LABEL),
+        (f"woBC-K{k}", "Ours-woBC"),
+        ("woVTM", "Ours-woVTM"),
+    )
 )
 _ENTROPY_SWEEP = (
     *(Entry("ppo_de", f"c={c}", f"c = {c}") for c in ("0", "0.03", "0.04", "0.05", "0.1", "0.3", "0.5")),
@@ -156,7 +163,11 @@ STUDIES: dict[str, Study] = {
             "Fig. 9",
             "Prioritised (clipped double-Q, bias-corrected) against uniform sampling",
             "accuracy",
-            (Entry("td3_vtm", "ours", "Ours (prioritised)"), Entry("td3_vtm", "uniform", "Uniform")),
+            (
+                Entry("td3_vtm", "ours", "Ours (prioritised)"),
+                Entry("td3_vtm", "ours-maxnorm", f"{MAXNORM_LABEL} (prioritised)"),
+                Entry("td3_vtm", "uniform", "Uniform"),
+            ),
         ),
         Study(
             "bc",
@@ -164,7 +175,11 @@ STUDIES: dict[str, Study] = {
             "",
             "Bias correction: ours against ours without it",
             "accuracy",
-            (Entry("td3_vtm", "ours", "Ours"), Entry("td3_vtm", "woBC", "Ours-woBC")),
+            (
+                Entry("td3_vtm", "ours", "Ours"),
+                Entry("td3_vtm", "ours-maxnorm", MAXNORM_LABEL),
+                Entry("td3_vtm", "woBC", "Ours-woBC"),
+            ),
         ),
         Study(
             "entropy",

@@ -117,7 +117,14 @@ class Config:
     """Unstated: updates begin once this many transitions are stored (Algorithm 1 samples from
     the first transition on; a short warm-up avoids fitting the first few episodes over and over)."""
     num_envs: int = 1
-    """Episodes advanced together; Algorithm 1 runs one (one update per transition either way)."""
+    """Episodes advanced together; Algorithm 1 runs one (one update per ``transitions_per_update``
+    stored transitions either way)."""
+    transitions_per_update: int = 1
+    """Not the paper's (Algorithm 1: 1): stored transitions per update. The run makes
+    ``total_steps`` steps of ``transitions_per_update`` transitions each (collect them with as many
+    parallel episodes, ``num_envs``), one update per step after the warm-up. The capacity study
+    (figure 8) uses 100 so that the largest buffer (K = 1e6) fills: 2e6 transitions at the paper's
+    budget, the buffer full from half-way on (see INTERPRETATIONS)."""
     precision: Literal["fp32", "bf16"] = "fp32"
     """Not the paper's (which states none; fp32 is PyTorch's default): "bf16" runs the updates'
     hidden layers in bf16 autocast, with fp32 weights, optimiser state, output layers, losses, TD
@@ -140,7 +147,8 @@ class Config:
             raise ValueError(f"gamma must lie in [0, 1], got {self.gamma}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must lie in (0, 1], got {self.tau}")
-        for name in ("batch_size", "horizon", "policy_delay", "total_steps", "num_envs", "log_every"):
+        counts = ("batch_size", "horizon", "policy_delay", "total_steps", "num_envs", "log_every")
+        for name in (*counts, "transitions_per_update"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.learning_starts < 0:
@@ -153,17 +161,31 @@ class Config:
     def n_critics(self) -> int:
         return 2 if self.twin_critics else 1
 
+    @property
+    def total_transitions(self) -> int:
+        """Transitions the run collects: ``total_steps`` steps of ``transitions_per_update`` each."""
+        return self.total_steps * self.transitions_per_update
+
 
 _UNCORRECTED = {"bias_correction": "none"}
 _CAPACITIES = {"K1e4": 10_000, "K1e5": 100_000, "K1e6": 1_000_000}
+#: Figure 8's capacity sweep: 100 parallel episodes, 100 stored transitions per update, so that at
+#: the paper's 20k updates the largest buffer (K = 1e6) holds 1e6 of the 2e6 transitions from
+#: half-way on (the quick profile's 1,000 updates fill K = 1e4 and 1e5 only).
+_FILL = {"num_envs": 100, "transitions_per_update": 100}
+#: The standard reading of the importance weights (Schaul et al. 2016): eq. 11's rho divided by
+#: the largest rho of the minibatch, (K P(i))^-1 / max_j (K P(j))^-1 (beta = 1, eq. 11's exponent).
+_MAX_NORMALISED = {"bias_correction": "per_beta", "per_beta": 1.0}
 
 VARIANTS: dict[str, dict[str, Any]] = {
     "ours": {},
     "woVTM": {"replay": "single_use", **_UNCORRECTED},
     "woBC": _UNCORRECTED,
     "uniform": {"replay": "uniform", **_UNCORRECTED},
-    **{f"ours-{name}": {"buffer_capacity": k} for name, k in _CAPACITIES.items()},
-    **{f"woBC-{name}": {"buffer_capacity": k, **_UNCORRECTED} for name, k in _CAPACITIES.items()},
+    "ours-maxnorm": _MAX_NORMALISED,
+    **{f"ours-{name}": {"buffer_capacity": k, **_FILL} for name, k in _CAPACITIES.items()},
+    **{f"woBC-{name}": {"buffer_capacity": k, **_FILL, **_UNCORRECTED} for name, k in _CAPACITIES.items()},
+    **{f"maxnorm-{name}": {"buffer_capacity": k, **_FILL, **_MAX_NORMALISED} for name, k in _CAPACITIES.items()},
     "ddpg": {
         "twin_critics": False,
         "target_smoothing": False,
@@ -242,13 +264,16 @@ INTERPRETATIONS: dict[str, str] = {
 
 
 def training_budget(config: Config) -> float:
-    """Training work in update-equivalents (the harness sizes runs by it): one update per stored
-    transition after the warm-up, woVTM one per N transitions; a move costs about 1/30 update."""
+    """Training work in update-equivalents (the harness sizes runs by it): one update per
+    ``transitions_per_update`` stored transitions after the warm-up, woVTM one per N transitions;
+    a move of the parallel episodes costs about 1/30 update, plus 1/600 per transition it stores."""
+    transitions = config.total_transitions
     if config.replay == "single_use":
-        updates = config.total_steps / config.batch_size
+        updates = transitions / config.batch_size
     else:
-        updates = max(config.total_steps - config.learning_starts + 1, 0)
-    return updates + config.total_steps / 30
+        updates = max(transitions - config.learning_starts, 0) / config.transitions_per_update + 1
+    moves = transitions / config.num_envs
+    return updates + moves / 30 + transitions / 600
 
 
 def training_env(config: Config) -> TrainingEnv:
@@ -359,6 +384,7 @@ class TD3VTM:
 
         self.obs = env.reset()
         self.transitions = 0
+        self.pending = 0  # stored transitions not yet paid for by an update (transitions_per_update)
         self.updates = 0
         self.episode_return = torch.zeros(env.num_envs)
         self.finished_returns: list[torch.Tensor] = []
@@ -395,14 +421,17 @@ class TD3VTM:
         self.episode_return = torch.where(done, 0.0, self.episode_return)
         self.obs = env.reset(mask=done | ~active)
 
-        # Lines 7-19: one update per new transition (woVTM: one per N unused transitions).
+        # Lines 7-19: one update per new transition (woVTM: one per N unused transitions), or per
+        # transitions_per_update of them (Config.transitions_per_update; the remainder carries over).
         if self.transitions < config.learning_starts:
             return
         if config.replay == "single_use":
             while self.replay.ready(config.batch_size):
                 self.update(self.replay.sample(config.batch_size, self.generator))
         else:
-            for _ in range(new):
+            self.pending += new
+            due, self.pending = divmod(self.pending, config.transitions_per_update)
+            for _ in range(due):
                 sample = self.replay.sample(config.batch_size, self.generator)  # line 8: eq. 7
                 delta = self.update(sample)
                 if config.replay == "prioritized":
@@ -451,7 +480,7 @@ class TD3VTM:
     def log(self, record: TrainingRecord) -> None:
         """One row: episode reward, critic loss, mean |TD error|, rho and priority statistics."""
         returns = torch.cat(self.finished_returns)
-        row: dict[str, float] = {"episodes": returns.numel(), "updates": self.updates}
+        row: dict[str, float] = {"episodes": returns.numel(), "updates": self.updates, "buffer_fill": self.fill()}
         if returns.numel():
             row["episode_reward"] = returns.mean().item()
         if self.update_stats:
@@ -468,6 +497,10 @@ class TD3VTM:
         record.log(self.transitions, **row)
         self.finished_returns.clear()
         self.update_stats.clear()
+
+    def fill(self) -> float:
+        """Fraction of the buffer's capacity K holding transitions (1: full, the oldest being replaced)."""
+        return len(self.replay) / self.replay.capacity
 
     def policy(self) -> DeterministicPolicy:
         return DeterministicPolicy(self.env.observation_dim, self.config.hidden_sizes, self.action_scale, self.actor)
@@ -502,12 +535,13 @@ class DeterministicPolicy(Policy):
 def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> DeterministicPolicy:
     """Algorithm 1: returns the policy network u(s; theta) after ``config.total_steps`` transitions."""
     run = TD3VTM(env, config, seed)
-    next_log = config.log_every
-    while run.transitions < config.total_steps:  # line 4
+    log_every = config.log_every * config.transitions_per_update
+    next_log = log_every
+    while run.transitions < config.total_transitions:  # line 4
         before = run.transitions
         run.iteration()  # lines 5-19
         record.advance(run.transitions - before)
         if run.transitions >= next_log:
             run.log(record)
-            next_log += config.log_every
+            next_log += log_every
     return run.policy()  # line 20

@@ -172,14 +172,16 @@ def test_runs_shared_by_studies_appear_once(example_registered):
 def test_a_variant_equal_to_another_is_trained_once_and_read_under_both_names():
     grid = build_grid([get_study("capacity"), get_study("vtm"), get_study("entropy")], get_profile("smoke"), DATA)
     td3 = {spec.key.variant for spec in grid.runs if spec.key.method == "td3_vtm"}
-    assert "ours" in td3 and "ours-K1e6" not in td3 and "woBC-K1e6" not in td3
+    # The capacity sweep collects 100 transitions per update (K = 1e6 fills), so its K = 1e6 runs are
+    # their own configurations, not the vtm study's ours and woBC.
+    assert {"ours", "woBC", "ours-K1e6", "woBC-K1e6"} <= td3
     labels = {entry.label: entry.variant for entry in grid.studies["entropy"]}
     assert labels["c = 0.3"] == "BL+SSDN+ER(c=0.3)" and labels["c = 0"] == "BL+SSDN"
     assert labels["c = 0.04"] == "c=0.04"
     signatures = [(spec.key.method, spec.key.arm, spec.key.seed, repr(spec.method_config)) for spec in grid.runs]
     assert len(signatures) == len(set(signatures))
     capacity_k1e6 = [entry.variant for entry in grid.studies["capacity"] if entry.group == "K = 1e6"]
-    assert capacity_k1e6 == ["ours", "woBC", "woVTM"]
+    assert capacity_k1e6 == ["ours-K1e6", "maxnorm-K1e6", "woBC-K1e6", "woVTM"]
 
 
 def test_a_profile_scales_budgets_only(example_registered):

@@ -160,8 +160,41 @@ def test_variants_resolve_to_valid_configs():
     assert td3_vtm.DEFAULT_VARIANT in names
     # The harness sizes runs by their updates: woVTM makes one per N transitions.
     budget = {name: td3_vtm.training_budget(config) for name, config in configs.items()}
-    assert budget["ours"] == budget["ddpg"] == 20_000 - 1_000 + 1 + 20_000 / 30
-    assert budget["woVTM"] == 20_000 / 128 + 20_000 / 30
+    assert budget["ours"] == budget["ddpg"] == 20_000 - 1_000 + 1 + 20_000 / 30 + 20_000 / 600
+    assert budget["woVTM"] == 20_000 / 128 + 20_000 / 30 + 20_000 / 600
+    # Figure 8's capacity sweep: 100 transitions per update from 100 parallel episodes, so that at the
+    # paper's 20k updates K = 1e6 fills half-way; the quick profile's 1,000 updates fill K <= 1e5 only.
+    quick = td3_vtm.PROFILE_BUDGETS["quick"]
+    for prefix in ("ours", "woBC", "maxnorm"):
+        for name, capacity in (("K1e4", 10_000), ("K1e5", 100_000), ("K1e6", 1_000_000)):
+            config = configs[f"{prefix}-{name}"]
+            assert (config.num_envs, config.transitions_per_update, config.buffer_capacity) == (100, 100, capacity)
+            assert config.total_transitions == 2_000_000 >= 2 * capacity
+            assert replace_checked(config, quick).total_transitions == 100_000
+    assert budget["ours-K1e6"] == 20_000 - 10 + 1 + 20_000 / 30 + 2_000_000 / 600
+    # The max-normalised reading of eq. 11 (Schaul et al.'s weights with beta = 1).
+    assert (configs["ours-maxnorm"].bias_correction, configs["ours-maxnorm"].per_beta) == ("per_beta", 1.0)
+    assert configs["maxnorm-K1e6"].bias_correction == "per_beta"
+
+
+def test_transitions_per_update_pays_one_update_per_that_many_stored_transitions(three_class_tracks):
+    record = TrainingRecord()
+    overrides = {**TINY, "num_envs": 4, "transitions_per_update": 4, "total_steps": 30, "log_every": 10}
+    config = replace_checked(Config(), overrides)
+    spec = td3_vtm.training_env(config)
+    env = ViewpointPlanningVecEnv(three_class_tracks, spec.env, num_envs=spec.num_envs, seed=0)
+    counted = []
+    original = TD3VTM.update
+    TD3VTM.update = lambda self, sample: (counted.append(1), original(self, sample))[1]
+    try:
+        td3_vtm.train(env, config, 0, record)
+    finally:
+        TD3VTM.update = original
+    frame = record.frame()
+    # 4 episodes store 4 transitions a move: 120 transitions, updates from the 32nd on, one per 4.
+    assert frame["step"].tolist() == [40, 80, 120]
+    assert len(counted) == frame["updates"].iloc[-1] == (120 - 32) // 4 + 1
+    assert frame["buffer_fill"].tolist() == [n / 1_000_000 for n in (40, 80, 120)]
 
 
 @pytest.mark.parametrize("variant", ["ours", "woVTM", "woBC", "uniform", "ddpg", "ours-K1e4"])
