@@ -37,6 +37,12 @@ class EvalConfig:
     """Seeds the subsample and any stochastic policy."""
     batch_size: int = 8192
     """Episodes evaluated together."""
+    validate_every: int = 0
+    """During training, evaluate the current policy on the VALIDATION split every this many steps
+    of the method's training record (its ``step`` column: transitions for TD3-VTM, iterations for
+    PPO-DE; 0: never), with this protocol; logged as ``val_accuracy`` (k = T) and
+    ``val_mean_accuracy`` (mean over k = 1..T) columns (:meth:`TrainingRecord.checkpoint`).
+    Budgets and hyper-parameters are chosen on these curves, never on the test split."""
 
     def __post_init__(self) -> None:
         if self.horizon < 1:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from typing import Any
 
 import pandas as pd
@@ -18,6 +20,36 @@ class TrainingRecord:
     def __init__(self, total: int | None = None, description: str = "", show_progress: bool = False) -> None:
         self.rows: list[dict[str, Any]] = []
         self.bar = tqdm(total=total, desc=description, leave=False) if show_progress else None
+        self.validator: Callable[[Any], dict[str, float]] | None = None
+        self.validate_every = 0
+        self.validation_seconds = 0.0
+        self._next_validation = 0
+
+    def set_validation(self, validator: Callable[[Any], dict[str, float]], every: int) -> None:
+        """Score the policy with ``validator(policy) -> {name: value}`` every ``every`` steps
+        (from the first :meth:`checkpoint` on); the harness passes an evaluation on the
+        validation split (``EvalConfig.validate_every``)."""
+        if every < 1:
+            raise ValueError(f"validation every {every} steps: must be >= 1")
+        self.validator, self.validate_every, self._next_validation = validator, every, every
+
+    def checkpoint(self, step: int, make_policy: Callable[[], Any]) -> None:
+        """Method-agnostic validation curve: a method calls this after logging a row; when a
+        validator is set and ``step`` has reached the next validation point, ``make_policy()`` (the
+        current policy) is scored and the scores join the row of that step (or a new row). Without
+        a validator it costs nothing and the policy is not built. It must not draw from the
+        method's generators (the harness's evaluation seeds its own), so training is unchanged."""
+        if self.validator is None or step < self._next_validation:
+            return
+        while self._next_validation <= step:
+            self._next_validation += self.validate_every
+        started = time.perf_counter()
+        scores = {name: float(value) for name, value in self.validator(make_policy()).items()}
+        self.validation_seconds += time.perf_counter() - started
+        if self.rows and self.rows[-1]["step"] == int(step):
+            self.rows[-1].update(scores)
+        else:
+            self.log(step, **scores)
 
     def log(self, step: int, **scalars: float) -> None:
         row = {"step": int(step)}

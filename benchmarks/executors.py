@@ -27,7 +27,7 @@ import subprocess
 import threading
 import time
 import traceback
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -42,6 +42,7 @@ from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
 from aorbench.errors import AorError
 from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.nn import set_threads
+from aorbench.policy import Policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
 from benchmarks.catalog import get_entry
@@ -160,6 +161,9 @@ def execute_run(
     config = config_from_dict(entry.config_cls, spec.method_config)
     seed_everything(key.seed)
     record = TrainingRecord(show_progress=False)
+    eval_config = config_from_dict(EvalConfig, spec.eval_config)
+    if eval_config.validate_every > 0 and entry.training_env is not None:
+        record.set_validation(_validator(dataset, key.arm, eval_config), eval_config.validate_every)
     started = time.perf_counter()
     env = None
     if entry.training_env is not None:
@@ -168,9 +172,8 @@ def execute_run(
         env = ViewpointPlanningVecEnv(tracks, training.env, num_envs=training.num_envs, seed=key.seed)
     policy = entry.train(env, config, key.seed, record)
     record.close()
-    train_time = time.perf_counter() - started
+    train_time = time.perf_counter() - started - record.validation_seconds
     started = time.perf_counter()
-    eval_config = config_from_dict(EvalConfig, spec.eval_config)
     evaluation = evaluate(policy, _tracks(dataset, key.arm, "test", EnvConfig().belief_floor), eval_config).table
     eval_time = time.perf_counter() - started
     provenance = {
@@ -178,10 +181,22 @@ def execute_run(
         "packages": _versions(),
         "dataset": {"name": dataset_ref.name, "hash": dataset.hash},
         "machine": _machine(),
-        "wall_time_s": {"train": train_time, "eval": eval_time},
+        "wall_time_s": {"train": train_time, "eval": eval_time, "validation": record.validation_seconds},
         "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     return RunResult(key, evaluation, record.frame(), policy_bytes(policy), provenance)
+
+
+def _validator(dataset: BeliefDataset, arm: str, eval_config: EvalConfig) -> Callable[[Policy], dict[str, float]]:
+    """Scores a policy on the validation split of ``arm`` under the run's protocol (its seeded
+    starts and generator): accuracy at k = T and the mean over k = 1..T."""
+    tracks = _tracks(dataset, arm, "val", EnvConfig().belief_floor)
+
+    def validate(policy: Policy) -> dict[str, float]:
+        table = evaluate(policy, tracks, eval_config).table
+        return {"val_accuracy": table["accuracy"].iloc[-1], "val_mean_accuracy": table["accuracy"].iloc[1:].mean()}
+
+    return validate
 
 
 def _guarded(spec: RunSpec, dataset_ref: DatasetRef, code: dict[str, Any], dataset: BeliefDataset | None = None):

@@ -348,6 +348,12 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> Epsilo
             if losses:
                 row["loss"] = torch.stack(losses).mean().item()
             record.log(iteration, **row)
+            record.checkpoint(  # validation curve, if the harness asks
+                iteration,
+                lambda: EpsilonGreedyPolicy(
+                    env.observation_dim, config.hidden_sizes, env.n_actions, config.test_epsilon, q_net
+                ),
+            )
             finished.clear()
             losses.clear()
     return EpsilonGreedyPolicy(env.observation_dim, config.hidden_sizes, env.n_actions, config.test_epsilon, q_net)

@@ -350,5 +350,6 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> ELMGau
                 surrogate_gain=gain,
                 theta_norm=float(policy.theta.norm()),
             )
+            record.checkpoint(episode, lambda: policy)  # validation curve, if the harness asks
             rows.clear()
     return policy  # line 20

@@ -617,5 +617,6 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> Gaussi
     run = PPODE(env, config, seed)
     for iteration in range(1, config.iterations + 1):
         record.log(iteration, **run.iteration())
+        record.checkpoint(iteration, run.policy)  # validation curve, if the harness asks
         record.advance()
     return run.policy()

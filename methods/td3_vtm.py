@@ -543,5 +543,6 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> Determ
         record.advance(run.transitions - before)
         if run.transitions >= next_log:
             run.log(record)
+            record.checkpoint(run.transitions, run.policy)  # validation curve, if the harness asks
             next_log += log_every
     return run.policy()  # line 20

@@ -1,0 +1,76 @@
+"""The validation curve during training: method-agnostic, on the validation split, training unchanged."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from aorbench.env import EnvConfig
+from aorbench.evaluate import EvalConfig, evaluate
+from aorbench.policy import Policy, load_policy
+from aorbench.record import TrainingRecord
+from aorbench.tracks import TrackSet
+from benchmarks import catalog
+from benchmarks.executors import execute_run
+from benchmarks.grid import DatasetRef, resolve_run
+from benchmarks.profiles import get_profile
+
+#: Runs of a few seconds: TD3-VTM logs every 50 transitions, PPO-DE every iteration.
+SMALL = {
+    "td3_vtm": ({"total_steps": 150, "learning_starts": 64, "log_every": 50, "hidden_sizes": [16]}, 50, [50, 100, 150]),
+    "ppo_de": ({"iterations": 3, "num_trajectories": 16, "hidden_size": 32, "minibatch_size": 64}, 2, [2]),
+}
+
+
+def test_checkpoint_merges_scores_into_the_row_of_its_step_and_skips_until_due():
+    record = TrainingRecord()
+    built = []
+
+    def make_policy() -> str:
+        built.append(1)
+        return "policy"
+
+    record.checkpoint(10, make_policy)  # no validator: nothing is built
+    record.set_validation(lambda policy: {"val_accuracy": 0.5}, every=20)
+    for step in (10, 20, 30, 45):
+        record.log(step, loss=1.0)
+        record.checkpoint(step, make_policy)
+    record.checkpoint(60, make_policy)  # no row of step 60 yet: a row of its own
+    frame = record.frame()
+    assert len(built) == 3
+    assert frame["step"].tolist() == [10, 20, 30, 45, 60]
+    assert frame["val_accuracy"].isna().tolist() == [True, False, True, False, False]
+    with pytest.raises(ValueError):
+        record.set_validation(lambda policy: {}, every=0)
+
+
+@pytest.mark.parametrize("method", sorted(SMALL))
+def test_validation_curve_is_on_the_validation_split_and_leaves_training_unchanged(method, small_synth, tmp_path):
+    entry = catalog.get_entry(method)
+    overrides, every, steps = SMALL[method]
+    ref = DatasetRef("synth", small_synth.hash)
+    smoke = get_profile("smoke")
+    plain = resolve_run(entry, entry.default_variant, smoke, "left", 0, ref, overrides)
+    validated = resolve_run(entry, entry.default_variant, smoke, "left", 0, ref, overrides, {"validate_every": every})
+    without = execute_run(plain, ref, {}, small_synth)
+    result = execute_run(validated, ref, {}, small_synth)
+
+    # Training and the test evaluation are the same with or without the validation curve.
+    assert result.policy == without.policy
+    pd.testing.assert_frame_equal(result.evaluation, without.evaluation)
+    assert "val_accuracy" not in without.curves
+    curve = result.curves.dropna(subset=["val_accuracy"])
+    assert curve["step"].tolist() == steps
+    assert curve["val_accuracy"].between(0, 1).all() and curve["val_mean_accuracy"].between(0, 1).all()
+    assert result.provenance["wall_time_s"]["validation"] > 0
+
+    # The last point is the final policy on the validation tracks, not the test tracks.
+    (tmp_path / "policy.pt").write_bytes(result.policy)
+    policy: Policy = load_policy(tmp_path / "policy.pt")
+    val = TrackSet.from_dataset(small_synth, "left", "val", belief_floor=EnvConfig().belief_floor)
+    protocol = EvalConfig(**{**validated.eval_config})
+    expected = evaluate(policy, val, protocol).table["accuracy"].iloc[-1]
+    if method == "td3_vtm":  # deterministic policy: the same number
+        assert curve["val_accuracy"].iloc[-1] == pytest.approx(expected)
+    test_tracks = TrackSet.from_dataset(small_synth, "left", "test")
+    assert set(val.track_id).isdisjoint(test_tracks.track_id)
