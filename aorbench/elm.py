@@ -14,7 +14,8 @@ Shared by :mod:`methods.etrpo` (Liu et al. 2018, sec. IV-A, IV-B, Remark 1) and
   fixed-sigma Gaussian with a linear mean is a sum of outer products of features,
   F = sum_t c_t h(s_t) h(s_t)^T (Remark 1: c_t = 1 / (T sigma^2)), of rank <= T << L. Damped
   systems (F + lambda I) x = H^T y are solved through the T x T matrix (lambda I + C H H^T)
-  (Woodbury), never forming anything L x L: an update costs O(T^2 L).
+  (Woodbury), never forming anything L x L: an update costs O(T^2 L). :func:`solve_low_rank_pinv`
+  gives the undamped minimum-norm solution F^+ H^T y the same way (E-TRPO's natural gradient).
 
 Policy units: the policy's action a is a move in units of ``action_scale`` joint units (E-TRPO
 uses the largest move, so a in [-1, 1] is a move in [-45, 45] degrees); the env clips larger moves.
@@ -177,6 +178,25 @@ def solve_low_rank(
     system = coefficients[:, None] * gram
     system.diagonal().add_(damping)
     return features.T @ torch.linalg.solve(system, rhs)
+
+
+def solve_low_rank_pinv(
+    features: torch.Tensor, coefficients: torch.Tensor, rhs: torch.Tensor, rcond: float
+) -> torch.Tensor:
+    """x = F^+ H^T y, the minimum-norm solution of F x = H^T y for F = H^T C H, H = ``features``
+    (T, L), C = diag(``coefficients``) > 0, y = ``rhs`` (T,): the natural gradient F^+ g of a
+    singular Fisher matrix (rank <= T << L), in the row space of H.
+
+    With A = C^1/2 H, F^+ A^T = A^+ = A^T (A A^T)^+, so x = H^T C^1/2 K^+ C^-1/2 y with the T x T
+    K = C^1/2 H H^T C^1/2 (same non-zero spectrum as F); eigenvalues of K below ``rcond`` x its
+    largest are treated as zero (as numpy's pinv does). O(T^2 L), float64.
+    """
+    if not bool((coefficients > 0).all()):
+        raise ValueError("the pseudo-inverse solve needs positive Fisher coefficients")
+    root = coefficients.sqrt()
+    kernel = root[:, None] * (features @ features.T) * root[None, :]
+    inverse = torch.linalg.pinv(kernel, rtol=rcond, hermitian=True)
+    return features.T @ (root * (inverse @ (rhs / root)))
 
 
 # Algorithm 1 lines 5-6: sampling a path and its Q values -------------------------------------------------

@@ -276,7 +276,10 @@ class ViewpointPlanningVecEnv:
         if self.config.boundary == "wrap":
             low, high = self.tracks.track_min[self.track], self.tracks.track_max[self.track]
             span = (high - low).clamp_min(1e-9)
-            target = low + torch.remainder(target - low, span)
+            # Only targets beyond the range wrap: one exactly at the maximum keeps the last frame
+            # (remainder(high - low, span) = 0 would send it to the first).
+            outside = (target < low) | (target > high)
+            target = torch.where(outside, low + torch.remainder(target - low, span), target)
         return nearest_frames(self.tracks, self.track, target)
 
     def step(self, actions: torch.Tensor, stop: torch.Tensor | None = None) -> Step:

@@ -10,8 +10,9 @@ makes M passes over N training sequences and one update per sequence: sample one
 pi_theta_old (line 5), Q by the recursion of line 6, the gradient g of the surrogate (eq. 5), the
 natural-gradient direction s = F^-1 g with the Fisher matrix of Remark 1, the largest step that
 meets the quadratic KL bound (eq. 7), and a backtracking line search on the surrogate (lines 9-16).
-The Fisher matrix is a sum of T outer products of features (rank <= T << L): it is damped and
-solved through a T x T system (:func:`aorbench.elm.solve_low_rank`), so an update costs O(T^2 L).
+The Fisher matrix is a sum of T outer products of features (rank <= T << L): the direction is
+its minimum-norm (pseudo-inverse) solution F^+ g, through a T x T system
+(:func:`aorbench.elm.solve_low_rank_pinv`), so an update costs O(T^2 L).
 
 Interpretations (each a ``Config`` field; the report's deviations section lists them, see
 :data:`INTERPRETATIONS`): sigma's unit, the ELM weight distribution, theta's initialisation, what
@@ -42,6 +43,7 @@ from aorbench.elm import (
     mean_kl,
     q_values,
     solve_low_rank,
+    solve_low_rank_pinv,
 )
 from aorbench.env import EnvConfig
 from aorbench.record import TrainingRecord
@@ -87,9 +89,15 @@ class Config:
     """Discount factor of Q (Table I)."""
     delta: float = 0.01
     """delta, the bound on the mean KL divergence (eq. 3, Table I)."""
+    fisher_solve: Literal["pinv", "damped"] = "pinv"
+    """Unstated how s = F^-1 g is solved for the singular F of Remark 1 (rank <= T << L): ``pinv``
+    takes the minimum-norm solution s = F^+ g, in F's row space (the natural gradient); ``damped``
+    solves (F + lambda I) s = g with lambda = fisher_damping x tr(F) (see INTERPRETATIONS)."""
+    fisher_rcond: float = 1e-10
+    """``pinv``: eigenvalues of F below this fraction of its largest count as zero (float64 noise)."""
     fisher_damping: float = 1e-3
-    """Unstated: F has rank <= T << L, so (F + lambda I) is solved with lambda = fisher_damping x tr(F)
-    (tr(F) is the sum of its non-zero eigenvalues). Only the direction uses it; eq. 7 uses F."""
+    """``damped``: lambda = fisher_damping x tr(F) (tr(F) is the sum of its non-zero eigenvalues). Only
+    the direction uses it; eq. 7 uses F."""
     max_halvings: int = 10
     """Bound on the halvings of the line search (lines 9-16 loop without one); after it the step
     is rejected (theta = theta_old), as in Schulman's TRPO line search (10 backtracks)."""
@@ -113,7 +121,7 @@ class Config:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("elm_scale", "sigma", "delta", "fisher_damping"):
+        for name in ("elm_scale", "sigma", "delta", "fisher_damping", "fisher_rcond"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.theta_init_std < 0:
@@ -134,6 +142,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "e-trpo": {},
     # Not in the paper: TRPO's usual estimator, 10 paths per update and a baseline (INTERPRETATIONS).
     "batched": {"sequences_per_update": 10, "baseline": "running"},
+    # The earlier reading of s = F^-1 g: damped, (F + 1e-3 tr(F) I)^-1 g (INTERPRETATIONS "fisher_solve").
+    "damped": {"fisher_solve": "damped"},
 }
 DEFAULT_VARIANT = "e-trpo"
 
@@ -180,10 +190,20 @@ INTERPRETATIONS: dict[str, str] = {
         "pairs (s_T has no action). The sums run over the T pairs t = 0..T-1 with 1/T; Q_t is the reward-to-go "
         "of line 6 with Q_{T-1} = r_{T-1}, where r_t is the reward of move a_t (sec. IV-C)."
     ),
-    "fisher_damping": (
-        "F has rank <= T << L and is singular: the direction solves (F + lambda I) s = g with "
-        "lambda = 1e-3 tr(F), in O(T^2 L) through the T x T system (Woodbury). Eq. 7 uses the undamped F, so "
-        "the full step meets the quadratic (here exact) KL bound with equality."
+    "fisher_solve": (
+        "F has rank <= T << L and is singular, so s = F^-1 g (Remark 1) needs a reading. Default: the "
+        "minimum-norm solution s = F^+ g (the pseudo-inverse natural gradient; g = H^T u lies in F's row space, "
+        "so F s = g holds exactly), in O(T^2 L) through a T x T eigen-solve; eigenvalues below 1e-10 of the "
+        "largest count as zero. The earlier reading, 'damped' (F + lambda I) s = g with lambda = 1e-3 tr(F), "
+        "let the damping set the direction: 3-8 of the 10 non-zero eigenvalues fell below lambda and the "
+        "direction's cosine with F^+ g was 0.0003-0.43 on test paths, so it was closer to the plain gradient "
+        "than to the natural one. Eq. 7 uses the undamped F either way, so the full step meets the quadratic "
+        "(here exact) KL bound with equality. The natural gradient learns worse here: eq. 3's KL is measured on "
+        "the path's T states only, and the minimum-norm F^+ g moves those T means exactly as the weighted "
+        "advantages ask while theta grows without bound elsewhere (|theta| 380-420 after 2,000 sequences, "
+        "against 0.7-0.8 damped). At CI size (24-object synth, T = 5, 2,000 sequences, seeds 0 and 1) k = 5 "
+        "test accuracy was 0.594 and 0.566 with F^+ g, 0.658 and 0.672 damped, random 0.627. The 'damped' "
+        "variant keeps the old reading beside the paper's."
     ),
     "line_search": (
         "Lines 9-16 halve beta from beta_max until L^(k) > L^(k-1) (as written; 'initial' compares with "
@@ -236,6 +256,18 @@ def natural_direction(path: Path, u: torch.Tensor, sigma: float, damping: float)
     """s = (F + lambda I)^-1 g with g = H^T u, lambda = damping x tr(F) (F s = g, damped)."""
     c = fisher_coefficients(path, sigma)
     return solve_low_rank(path.features, c, u, damping * fisher_trace(path.features, c))
+
+
+def pinv_natural_direction(path: Path, u: torch.Tensor, sigma: float, rcond: float) -> torch.Tensor:
+    """s = F^+ g with g = H^T u: the minimum-norm natural gradient (Remark 1's F is singular)."""
+    return solve_low_rank_pinv(path.features, fisher_coefficients(path, sigma), u, rcond)
+
+
+def step_direction(path: Path, u: torch.Tensor, config: Config) -> torch.Tensor:
+    """The direction s of line 8 by ``config.fisher_solve``: F^+ g (default) or (F + lambda I)^-1 g."""
+    if config.fisher_solve == "pinv":
+        return pinv_natural_direction(path, u, config.sigma, config.fisher_rcond)
+    return natural_direction(path, u, config.sigma, config.fisher_damping)
 
 
 def max_step(path: Path, direction: torch.Tensor, sigma: float, delta: float) -> float:
@@ -292,7 +324,7 @@ def update(path: Path, q: torch.Tensor, theta_old: torch.Tensor, config: Config)
     u = gradient_coefficients(path, q, sigma)  # eq. 5: g = H^T u
     if not bool(u.abs().max() > 0):
         return Update(theta_old, 0.0, 0.0, 0, 0.0, 0.0)
-    direction = natural_direction(path, u, sigma, config.fisher_damping)  # s = F^-1 g
+    direction = step_direction(path, u, config)  # s = F^-1 g (F^+ g: Config.fisher_solve)
     beta_max = max_step(path, direction, sigma, config.delta)  # line 8: eq. 7
     mean_step = path.features @ direction  # d mu_t per unit beta: each trial costs O(T)
 

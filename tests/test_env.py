@@ -68,6 +68,11 @@ def make_env(tracks: TrackSet, **kwargs) -> ViewpointPlanningVecEnv:
         (3, 100, "clip", 300),
         (3, 100, "wrap", 100),  # 400 wraps to 0 + (400 - 0) mod 300 = 100
         (0, -50, "wrap", 200),  # -50 wraps to 250, as far from 200 as from 300: the lower one
+        (1, 200, "wrap", 300),  # 100 + 200 = 300, exactly the track's maximum: its last frame, not 0
+        (2, 100, "wrap", 300),  # the same from 200
+        (3, 0, "wrap", 300),  # no move at the maximum stays there
+        (1, -100, "wrap", 0),  # exactly the minimum: the first frame
+        (3, 1, "wrap", 0),  # 301 wraps to 0 + 301 mod 300 = 1: nearest frame 0
     ],
 )
 def test_nearest_frame_clip_and_wrap(three_class_tracks, start, move, boundary, expected_position):
