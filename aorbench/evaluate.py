@@ -37,6 +37,11 @@ class EvalConfig:
     """Seeds the subsample and any stochastic policy."""
     batch_size: int = 8192
     """Episodes evaluated together."""
+    repeats: int = 1
+    """Passes over the same starting views, a stochastic policy drawing afresh in each (one
+    generator throughout); the per-k table averages all passes, and ``n_starts`` counts them.
+    E-TRPO (sec. V-C) averages its random strategy over 20 repeats: the harness evaluates the
+    random baselines with 20. A deterministic policy gives the same numbers with any value."""
     validate_every: int = 0
     """During training, evaluate the current policy on the VALIDATION split every this many steps
     of the method's training record (its ``step`` column: transitions for TD3-VTM, iterations for
@@ -51,6 +56,8 @@ class EvalConfig:
             raise ValueError(f"max_starts must be >= 1, got {self.max_starts}")
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+        if self.repeats < 1:
+            raise ValueError(f"repeats must be >= 1, got {self.repeats}")
         if self.boundary not in ("clip", "wrap"):
             raise ValueError(f"boundary must be 'clip' or 'wrap', got {self.boundary!r}")
 
@@ -97,7 +104,7 @@ def env_config_for(policy: Policy, config: EvalConfig) -> EnvConfig:
 @torch.no_grad()
 def evaluate(policy: Policy, tracks: TrackSet, config: EvalConfig = EvalConfig()) -> Evaluation:
     """Run ``policy`` from every starting view of ``tracks`` and record accuracy and entropy per k."""
-    starts = start_frames(tracks, config)
+    starts = start_frames(tracks, config).repeat(config.repeats)  # EvalConfig.repeats passes
     env_config = env_config_for(policy, config)
     generator = torch.Generator().manual_seed(config.seed)
     correct = np.zeros((starts.numel(), config.horizon + 1), dtype=bool)

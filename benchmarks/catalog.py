@@ -52,6 +52,9 @@ class MethodEntry:
     baseline: bool = False
     cheats: bool = False
     """Marked everywhere it is shown (the oracle peeks at the true label)."""
+    eval_overrides: dict[str, Any] = field(default_factory=dict)
+    """Fields of the evaluation protocol this method is evaluated with besides the profile's (the
+    random baselines: ``repeats`` = 20, E-TRPO sec. V-C); ``--set eval.*`` goes on top."""
 
     def check_variant(self, variant: str) -> None:
         if variant not in self.variants:
@@ -102,8 +105,17 @@ class OracleConfig:
             raise ValueError(f"n_candidates must be >= 2, got {self.n_candidates}")
 
 
+#: E-TRPO (sec. V-C) repeats its random strategy 20 times and reports the average.
+RANDOM_REPEATS = {"repeats": 20}
+
+
 def _baseline(
-    name: str, make: Callable[[Any], Policy], config_cls: type, paper: str, cheats: bool = False
+    name: str,
+    make: Callable[[Any], Policy],
+    config_cls: type,
+    paper: str,
+    cheats: bool = False,
+    eval_overrides: dict[str, Any] | None = None,
 ) -> MethodEntry:
     def train(env: Any, config: Any, seed: int, record: TrainingRecord) -> Policy:
         return make(config)
@@ -120,6 +132,7 @@ def _baseline(
         paper=paper,
         baseline=True,
         cheats=cheats,
+        eval_overrides=dict(eval_overrides or {}),
     )
 
 
@@ -135,12 +148,14 @@ def _baselines() -> dict[str, MethodEntry]:
             lambda c: baselines.RandomContinuous(),
             NoParameters,
             "uniform move in [-45, 45] degrees (TD3 4.3.1.2, E-TRPO V-C)",
+            eval_overrides=RANDOM_REPEATS,
         ),
         _baseline(
             "random_discrete",
             lambda c: baselines.RandomDiscrete(),
             NoParameters,
             "uniform over the 10 discrete moves (DQL code)",
+            eval_overrides=RANDOM_REPEATS,
         ),
         _baseline(
             "sequential",

@@ -195,7 +195,9 @@ def resolve_run(
         module=entry.module,
         method_config=config_to_dict(config),
         training_env=training_env,
-        eval_config=config_to_dict(replace_checked(profile.eval_config(seed), eval_overrides or {})),
+        eval_config=config_to_dict(
+            replace_checked(profile.eval_config(seed), {**entry.eval_overrides, **(eval_overrides or {})})
+        ),
         variant_overrides=variant_overrides,
         budgets=budgets,
         user_overrides=dict(user_overrides),

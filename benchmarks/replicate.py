@@ -391,7 +391,7 @@ class Calibration:
     def estimate(self, spec: RunSpec, test_frames: int) -> float:
         """Seconds of ``spec``: training extrapolated along its work, evaluation along its number
         of starting views."""
-        starts = min(spec.eval_config["max_starts"] or test_frames, test_frames)
+        starts = min(spec.eval_config["max_starts"] or test_frames, test_frames) * spec.eval_config.get("repeats", 1)
         return self.fixed_s + self.per_work_s * self.work(spec) + self.eval_s * starts / self.eval_starts
 
 

@@ -176,8 +176,11 @@ INTERPRETATIONS: dict[str, str] = {
         "20,000 steps unless the gradient held them."
     ),
     "epsilon": (
-        "Annealed linearly from 1 to 0.1 over the 20,000 iterations (the original: max(0.1, 1 - i / 20000)), "
-        "0.1 at test time (test_epsilon; 0 acts greedily). The original's greedy part samples an action "
+        "Annealed linearly from 1 to 0.1 over the 20,000 iterations, as the original's settings state: "
+        "epsilon_i = 1 - 0.9 min(i / 20000, 1), so 0.55 at 10,000 and 0.1 from 20,000 on (the reading "
+        "max(0.1, 1 - i / 20000), which this text used to quote, would reach 0.1 already at 18,000). Shorter "
+        "profiles anneal over all their iterations (epsilon_anneal_fraction = 1). 0.1 at test time "
+        "(test_epsilon; 0 acts greedily). The original's greedy part samples an action "
         "with probability proportional to Q - min Q ('soft' selection layer); here the argmax (Mnih et al.)."
     ),
     "bootstrap_at_horizon": (

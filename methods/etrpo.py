@@ -224,6 +224,16 @@ INTERPRETATIONS: dict[str, str] = {
         "independent, so the gradient stays unbiased; without it a normalised step carries little more than "
         "the sign of sum_t Q_t (a_t - mu_t)."
     ),
+    "evaluation_start": (
+        "Deviation from the paper's protocol: sec. V-C's fig. 3 starts each test episode at the first frame of "
+        "each test video ('the case when the number is zero corresponds to recognizing the objects using the "
+        "first frame of the test video instance'), and Algorithm 1 extracts s_0 from the first frame of each "
+        "training sequence. The common protocol of this suite evaluates every method from every frame of every "
+        "test track (or a seeded subsample), so E-TRPO's accuracies are averages over all starting views, not "
+        "over the videos' first frames (training also starts from uniformly drawn frames, see "
+        "sequences_per_pass). The evaluator's first-frame start option (where "
+        "available) gives the paper's protocol."
+    ),
     "training_env": (
         "Training and evaluation take the nearest available pose for targets beyond the track (IV-D), no "
         "early stop (T = 10 moves always) and the reward of sec. IV-C with H_t <= H_{t-1} rewarded +1."

@@ -38,6 +38,8 @@ def test_schedules_of_the_original():
     config = dql.Config()
     assert config.epsilon_anneal_iterations == 20_000 and config.lr_step_iterations == 5_000
     assert [config.epsilon(i) for i in (0, 10_000, 20_000, 30_000)] == pytest.approx([1.0, 0.55, 0.1, 0.1])
+    # 1 to 0.1 over 20,000 iterations: 1 - 0.9 x 18,000 / 20,000 = 0.19 at 18,000 (not yet 0.1).
+    assert config.epsilon(18_000) == pytest.approx(0.19) and config.epsilon(1) == pytest.approx(1 - 0.9 / 20_000)
     assert [config.learning_rate(i) for i in (1, 4_999, 5_000, 10_000, 19_999)] == pytest.approx(
         [0.01, 0.01, 0.001, 1e-4, 1e-4]  # x0.1 every 5,000, floored at 1e-4
     )

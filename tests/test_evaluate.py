@@ -76,3 +76,37 @@ def test_orderings_at_T(test_tracks):
     }
     assert final["single"] <= final["sequential"] < final["random"] < final["oracle"]
     assert final["random_discrete"] < final["oracle"]
+
+
+def test_repeats_average_fresh_draws_from_the_same_starts(test_tracks):
+    protocol = EvalConfig(max_starts=300, seed=3)
+    once = evaluate(RandomContinuous(), test_tracks, protocol)
+    twenty = evaluate(RandomContinuous(), test_tracks, EvalConfig(max_starts=300, seed=3, repeats=20))
+    n = once.correct.shape[0]
+    assert twenty.correct.shape == (20 * n, 13) and twenty.table["n_starts"].iloc[0] == 20 * n
+    assert np.array_equal(twenty.start_frames, np.tile(once.start_frames, 20))  # the same starts each pass
+    # Each pass draws afresh from one generator, and the table is the mean over all of them.
+    passes = twenty.correct.reshape(20, n, 13)
+    assert not np.array_equal(passes[0], passes[1])
+    assert np.allclose(twenty.table["accuracy"], passes.mean(axis=(0, 1)))
+    # A deterministic policy gives the same numbers with any number of repeats.
+    sequential = [evaluate(Sequential(), test_tracks, EvalConfig(max_starts=300, repeats=r)).table for r in (1, 3)]
+    assert np.allclose(sequential[0]["accuracy"], sequential[1]["accuracy"])
+    with pytest.raises(ValueError, match="repeats"):
+        EvalConfig(repeats=0)
+
+
+def test_the_random_baselines_are_evaluated_with_20_repeats():
+    from benchmarks import catalog
+    from benchmarks.grid import DatasetRef, resolve_run
+    from benchmarks.profiles import get_profile
+
+    data, paper = DatasetRef("synth", "ab" * 32), get_profile("paper")
+
+    def protocol(method: str, overrides: dict | None = None) -> dict:
+        entry = catalog.get_entry(method)
+        return resolve_run(entry, entry.default_variant, paper, "left", 0, data, {}, overrides).eval_config
+
+    assert protocol("random")["repeats"] == protocol("random_discrete")["repeats"] == 20
+    assert protocol("sequential")["repeats"] == protocol("td3_vtm")["repeats"] == 1
+    assert protocol("random", {"repeats": 2})["repeats"] == 2  # --set eval.repeats goes on top
