@@ -47,7 +47,7 @@ from benchmarks import catalog, figures, results, sessions, tables
 from benchmarks.claims import CLAIMS, CurvesByRun, ResultTables, evaluate_claims
 from benchmarks.figures import FigureOutput
 from benchmarks.profiles import PROFILES
-from benchmarks.studies import STUDIES, Study
+from benchmarks.studies import STUDIES, Study, StudyUnavailable, resolve
 from benchmarks.tables import Table
 from data.germs import load_germs
 from data.rendered_report import contact_sheet
@@ -226,7 +226,7 @@ def report_curve_metrics() -> tuple[str, ...]:
     """The training-curve columns the report uses: those its figures draw and its claims test."""
     drawn = figures.curve_metrics(list(STUDIES.values()))
     tested = [metric for claim in CLAIMS for metric in claim.curve_metrics]
-    return tuple(dict.fromkeys([*drawn, *tested]))
+    return tuple(dict.fromkeys([*drawn, *tested, tables.BUFFER_FILL_METRIC]))
 
 
 def read_curves(runs_root: Path, keys: Sequence[results.RunKey], metrics: Sequence[str]) -> CurvesByRun:
@@ -467,6 +467,19 @@ def figure_blocks(outputs: Sequence[FigureOutput], stored: StoredResults) -> lis
     return blocks
 
 
+def capacity_fill_blocks(stored: StoredResults) -> tuple[list[Block], list[Table]]:
+    """The capacity study's buffer-fill table and its one-sentence verdict on the largest K."""
+    try:
+        entries = resolve(STUDIES["capacity"])
+    except StudyUnavailable:
+        return [], []
+    made = tables.buffer_fill_table(stored.tables.curves, entries, stored.arms)
+    if made is None:
+        return [], []
+    table, note = made
+    return [Heading(4, "Fig. 8: buffer fill per capacity K"), Text(note), TableBlock(table)], [table]
+
+
 def not_run_blocks(
     outputs: Sequence[FigureOutput], leaderboard_missing: Sequence[str], stored: StoredResults
 ) -> list[Block]:
@@ -539,6 +552,9 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     if board_missing:
         blocks.append(Text("Not run: " + "; ".join(board_missing) + "."))
     blocks += figure_blocks(outputs, stored)
+    fill_blocks, fill_tables = capacity_fill_blocks(stored)
+    blocks += fill_blocks
+    made += fill_tables
     blocks += data_blocks
 
     method_tables = [

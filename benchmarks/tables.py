@@ -721,3 +721,71 @@ def performance_table(bench_files: Sequence[Path]) -> Table | None:
         "and to the machine unit (one Adam update of a 136-1024-1 network) measured in the same run",
         _frame(rows, columns),
     )
+
+
+#: The training-record column of TD3-VTM's buffer fill fraction (``methods.td3_vtm``).
+BUFFER_FILL_METRIC = "buffer_fill"
+
+
+def buffer_fill_table(
+    curves: dict[tuple[str, str, str], dict[int, pd.DataFrame]], entries: Sequence[ResolvedEntry], arms: Sequence[str]
+) -> tuple[Table, str] | None:
+    """The capacity study's (TD3 fig. 8) buffer fill: per configuration with a buffer, the fraction of
+    its capacity K that held transitions at the end of training (mean and min over runs) and the
+    first logged step (transitions) at which it was full; and one sentence saying whether the
+    largest K filled (if not, the K comparison only tests rho's 1/K: degenerate at this profile).
+    None when no stored run logged its fill."""
+    rows, full_at_largest = [], []
+    for entry in entries:
+        ends, full_steps = [], []
+        for arm in arms:
+            for frame in curves.get((entry.method, entry.variant, arm), {}).values():
+                if BUFFER_FILL_METRIC not in frame:
+                    continue
+                fill = frame[BUFFER_FILL_METRIC].dropna()
+                if fill.empty:
+                    continue
+                ends.append(float(fill.iloc[-1]))
+                full = fill.index[fill >= 1.0]
+                full_steps.append(int(full[0]) if len(full) else None)
+        if not ends:
+            continue
+        steps = [step for step in full_steps if step is not None]
+        rows.append(
+            {
+                "panel": entry.group or "-",
+                "configuration": entry.label,
+                "variant": entry.variant,
+                "runs": str(len(ends)),
+                "fill at the end (mean)": number(sum(ends) / len(ends)),
+                "fill at the end (min)": number(min(ends)),
+                "full from transition": f"{max(steps):,}" if len(steps) == len(ends) else "never (some runs)",
+            }
+        )
+        full_at_largest.append((entry.group, min(ends)))
+    if not rows:
+        return None
+    columns = [
+        "panel",
+        "configuration",
+        "variant",
+        "runs",
+        "fill at the end (mean)",
+        "fill at the end (min)",
+        "full from transition",
+    ]
+    largest = max(group for group, _ in full_at_largest)  # "K = 1e6" sorts last of "K = 1eN"
+    fills = [fill for group, fill in full_at_largest if group == largest]
+    if min(fills) < 1.0:
+        note = (
+            f"The largest buffer ({largest}) did not fill in this profile (fill {min(fills):.3f}): its runs differ "
+            "from the smaller ones only by rho's 1/K, so this panel's K comparison is degenerate here."
+        )
+    else:
+        note = f"Every run of the largest buffer ({largest}) filled before training ended."
+    table = Table(
+        "capacity_buffer_fill",
+        "TD3-VTM capacity study (fig. 8): fraction of the buffer capacity K holding transitions at the end of training",
+        _frame(rows, columns),
+    )
+    return table, note

@@ -480,7 +480,9 @@ class TD3VTM:
     def log(self, record: TrainingRecord) -> None:
         """One row: episode reward, critic loss, mean |TD error|, rho and priority statistics."""
         returns = torch.cat(self.finished_returns)
-        row: dict[str, float] = {"episodes": returns.numel(), "updates": self.updates, "buffer_fill": self.fill()}
+        row: dict[str, float] = {"episodes": returns.numel(), "updates": self.updates}
+        if not isinstance(self.replay, SingleUseReplay):  # woVTM's buffer drops what it used: never fills
+            row["buffer_fill"] = self.fill()
         if returns.numel():
             row["episode_reward"] = returns.mean().item()
         if self.update_stats:
@@ -499,7 +501,8 @@ class TD3VTM:
         self.update_stats.clear()
 
     def fill(self) -> float:
-        """Fraction of the buffer's capacity K holding transitions (1: full, the oldest being replaced)."""
+        """Fraction of the buffer's capacity K holding transitions (1: full, the oldest being replaced);
+        logged as ``buffer_fill`` (not for woVTM's single-use buffer)."""
         return len(self.replay) / self.replay.capacity
 
     def policy(self) -> DeterministicPolicy:
