@@ -22,7 +22,8 @@ The paper's comparisons are configurations of this one module (:data:`VARIANTS`)
   gradient, so the coefficient it logs acts on nothing).
 
 Interpretations where the paper is silent or loose (:data:`INTERPRETATIONS`, the report's
-deviations section): the unit of the stage time t of eq. 8, the rounding in eq. 8, which states
+deviations section): the unit of the stage time t of eq. 8, the sigma floor of AERC's last stage
+(where eq. 8's bounds are negative), the rounding in eq. 8, which states
 give sigma-bar and when c is adapted, the T versus T + 1 samples of eq. 10, bootstrapping at the
 horizon, raw advantages, the initialisation, and ILDDE's clock.
 """
@@ -225,7 +226,7 @@ INTERPRETATIONS: dict[str, str] = {
         "(T_M + T_W: sigma must first grow from the network's initial ~0.7), then step down by 14 "
         "every 300 iterations to [8, 22] at iterations 2400-2700; from iteration 3000 sigma_H < 0, so "
         "c = -c_div shrinks sigma towards the near-deterministic policy the paper says is optimal "
-        "for the last 1200 iterations. With a shorter budget (profiles) the unit scales with the "
+        "for the last 1200 iterations, down to sigma_floor (see there). With a shorter budget (profiles) the unit scales with the "
         "number of iterations, so the same schedule runs compressed, as eq. 13's T_L is 'the total "
         "training time'; a number fixes the unit. A compressed schedule is not figure 3's: sigma "
         "moves at a rate set by Adam's step size (1e-4), and from the network's initial ~0.7 it needs "

@@ -234,7 +234,11 @@ INTERPRETATIONS: dict[str, str] = {
         "K = 1e6 transitions. Kept as written by default ('capacity'); 'size' uses the current number "
         "of stored transitions (weights average 1 under P), 'per_beta' Schaul et al.'s (n P(i))^-beta "
         "normalised by the largest weight in the minibatch. The woBC, uniform and ddpg variants use "
-        "'none' (rho = 1)."
+        "'none' (rho = 1). As written, rho ~ n/K shrinks every TD target (measured rho ~3-5e-4 and critic "
+        "loss ~1e-6 after a few hundred steps), so ours-vs-woBC largely measures that shrinkage; the "
+        "standard reading, 'ours-maxnorm' and 'maxnorm-K*' (per_beta with beta = 1: eq. 11's rho divided by "
+        "its minibatch maximum, where K cancels), sits beside the literal one in the bc, capacity and "
+        "sampling studies."
     ),
     "critic_action_input": (
         "The critic's 137th input is the move; the paper does not say how it is scaled. Default: the "
@@ -259,6 +263,19 @@ INTERPRETATIONS: dict[str, str] = {
     "num_envs": (
         "Algorithm 1 runs one episode at a time; num_envs episodes may advance together, with one "
         "update per stored transition still (default 1, as in the paper)."
+    ),
+    "transitions_per_update": (
+        "The paper states K = 1e6 and compares K = 1e4, 1e5, 1e6 (fig. 8) but no training length. At the "
+        "default 20k transitions (one update each) K = 1e5 and 1e6 never fill, so woBC-K1e5 and woBC-K1e6 "
+        "trained bitwise-identical actors and the panels differed only by rho's 1/K. The capacity sweep's "
+        "variants (ours-K*, woBC-K*, maxnorm-K*) therefore run 100 parallel episodes and make one update per "
+        "100 stored transitions: the same 20k updates see 2e6 transitions, so K = 1e6 is full from update "
+        "~10k on (K = 1e4 from update 100, 1e5 from 1k). Their updates still replay each transition ~1.3 "
+        "times on average at K = 1e6, against ~120 times in Algorithm 1's one-per-transition stream, so the "
+        "sweep is a different data regime from 'ours' in the other studies; its cost: +15-20% wall time "
+        "(a move of 100 episodes costs about a fifth of an update) and 1.1 GB of buffer memory at K = 1e6. "
+        "The quick profile's 1,000 updates (1e5 transitions) fill K = 1e4 and 1e5 but not 1e6; the "
+        "report's fill table says so."
     ),
 }
 
