@@ -226,9 +226,9 @@ INTERPRETATIONS: dict[str, str] = {
         "(T_M + T_W: sigma must first grow from the network's initial ~0.7), then step down by 14 "
         "every 300 iterations to [8, 22] at iterations 2400-2700; from iteration 3000 sigma_H < 0, so "
         "c = -c_div shrinks sigma towards the near-deterministic policy the paper says is optimal "
-        "for the last 1200 iterations, down to sigma_floor (see there). With a shorter budget (profiles) the unit scales with the "
-        "number of iterations, so the same schedule runs compressed, as eq. 13's T_L is 'the total "
-        "training time'; a number fixes the unit. A compressed schedule is not figure 3's: sigma "
+        "for the last 1200 iterations, down to sigma_floor (see there). With a shorter budget (profiles) "
+        "the unit scales with the number of iterations, so the same schedule runs compressed, as eq. 13's "
+        "T_L is 'the total training time'; a number fixes the unit. A compressed schedule is not figure 3's: sigma "
         "moves at a rate set by Adam's step size (1e-4), and from the network's initial ~0.7 it needs "
         "a few hundred iterations to reach the first stage's bounds."
     ),
