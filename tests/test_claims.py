@@ -128,8 +128,9 @@ def test_gap_growing_with_capacity():
             ("td3_vtm", "woBC-K1e4"): [0.70, 0.69, 0.70],
             ("td3_vtm", "ours-K1e5"): [0.76, 0.75, 0.76],
             ("td3_vtm", "woBC-K1e5"): [0.70, 0.71, 0.70],
-            ("td3_vtm", "ours"): [0.84, 0.85, 0.84],  # K1e6 is the paper's K: stored as ours, woBC
-            ("td3_vtm", "woBC"): [0.70, 0.70, 0.71],
+            # The sweep's K1e6 runs collect 100 transitions per update: their own runs, not ours / woBC.
+            ("td3_vtm", "ours-K1e6"): [0.84, 0.85, 0.84],
+            ("td3_vtm", "woBC-K1e6"): [0.70, 0.70, 0.71],
         }
     )
     result = evaluate("td3-fig8-gap", runs)
