@@ -107,12 +107,10 @@ class Config:
     """Unstated: True treats the T_max-th move as a truncation and bootstraps from s_{t+1};
     False ends the return there (eq. 1 sums to T). Reaching the threshold never bootstraps."""
     total_steps: int = 20_000
-    """Unstated: transitions collected (= Algorithm 1's T, one update each). Read off a learning
-    curve of ``ours`` on the default synth data set (cross-fitted train beliefs; left arm, seed 0,
-    these networks; 3000 test starts every 2.5k transitions): test accuracy at k = T rose from
-    0.58 (2.5k) to 0.61 (7.5k) and stayed at 0.60-0.61 up to 20k, the mean over k = 1..T at
-    0.60-0.61 throughout, the training episode reward without trend after 5k (-1.3 to -1.9).
-    20k is about three times the plateau's onset; see INTERPRETATIONS."""
+    """Unstated: Algorithm 1's T, the steps of training, one update each (one transition each unless
+    ``transitions_per_update`` says more). 20k: on the default synth data set (left arm, seed 0) the
+    training episode reward (train split) has no trend after 5k transitions, and 20k is about three
+    times that onset. Never chosen on the test split; see INTERPRETATIONS for the validation curve."""
     learning_starts: int = 1_000
     """Unstated: updates begin once this many transitions are stored (Algorithm 1 samples from
     the first transition on; a short warm-up avoids fitting the first few episodes over and over)."""
@@ -211,11 +209,13 @@ INTERPRETATIONS: dict[str, str] = {
         "trail random there; under wrap constant moves of 128-400 units score 0.79 against random's 0.74."
     ),
     "total_steps": (
-        "The paper gives no number of training steps. Algorithm 1's T counts moves, one update each. On "
-        "the default synth data set (left arm, seed 0, the paper's networks) test accuracy at k = T "
-        "plateaued by 7.5k transitions (0.58 at 2.5k, 0.60-0.61 from 7.5k to 20k) and the training "
-        "reward had no trend after 5k; the default 20k is about three times the plateau's onset. One "
-        "seed, measured on a shared CPU at 30-50 ms per update: to be confirmed with more seeds."
+        "The paper gives no number of training steps. Algorithm 1's T counts moves, one update each. An "
+        "earlier version of this text read 20k off a TEST-split accuracy curve, which model selection must "
+        "not see; that reading is withdrawn. 20k stands on the training split alone: on the default synth "
+        "data set (left arm, seed 0, the paper's networks) the training episode reward had no trend after 5k "
+        "transitions (-1.3 to -1.9), and 20k is about three times that onset. The validation check is "
+        "--set eval.validate_every=2500 (val_accuracy at k = T on the validation split every 2.5k "
+        "transitions); the budget is to be moved only on that curve. One seed, measured on a shared CPU."
     ),
     "learning_starts": (
         "Unstated. Algorithm 1 samples N transitions from the first move on; updates here begin once "
