@@ -15,14 +15,16 @@ The same code, by configuration only, gives the paper's ablations (sec. 4.3.2-4.
   (the N oldest unused, once N have arrived) and then discards it; no priorities, rho = 1;
 - ``woBC``: prioritized replay without bias correction (rho = 1; eq. 12 becomes eq. 10);
 - ``uniform``: uniform replay (Lin 1992), rho = 1;
-- ``ours-K1e4`` ... ``woBC-K1e6``: buffer capacity K in {1e4, 1e5, 1e6} (figure 8);
+- ``ours-K1e4`` ... ``woBC-K1e6``, ``maxnorm-K1e4`` ...: buffer capacity K in {1e4, 1e5, 1e6}
+  (figure 8), collected 100 transitions per update by 100 parallel episodes so that K = 1e6 fills;
+- ``ours-maxnorm``: eq. 11's rho divided by its minibatch maximum (prioritised replay's usual weights);
 - ``ddpg`` (E-TRPO's comparison, Lillicrap et al. 2016): one critic, no target smoothing, no
   policy delay, uniform replay, otherwise the same hyper-parameters.
 
 Where the paper is silent the choice is a ``Config`` field, explained in :data:`INTERPRETATIONS`
 (the report's deviations section): total steps and warm-up, bootstrapping at T_max, the form of
 rho before the buffer is full, the scale of the critic's action input, the maximal priority of new
-transitions, and parallel episodes.
+transitions, parallel episodes and transitions per update.
 """
 
 from __future__ import annotations
