@@ -60,6 +60,17 @@ class EvalConfig:
     """The observation the policy sees (``EnvConfig.state``); must be the one it was trained on."""
     history_length: int = 4
     """m of ``state="belief+history"`` (``EnvConfig.history_length``)."""
+    repeats: int = 1
+    """Passes over the same starting views, a stochastic policy drawing afresh in each (one
+    generator throughout); the per-k table averages all passes, and ``n_starts`` counts them.
+    E-TRPO (sec. V-C) averages its random strategy over 20 repeats: the harness evaluates the
+    random baselines with 20. A deterministic policy gives the same numbers with any value."""
+    validate_every: int = 0
+    """During training, evaluate the current policy on the VALIDATION split every this many steps
+    of the method's training record (its ``step`` column: transitions for TD3-VTM, iterations for
+    PPO-DE; 0: never), with this protocol; logged as ``val_accuracy`` (k = T) and
+    ``val_mean_accuracy`` (mean over k = 1..T) columns (:meth:`TrainingRecord.checkpoint`).
+    Budgets and hyper-parameters are chosen on these curves, never on the test split."""
 
     def __post_init__(self) -> None:
         if self.horizon < 1:
@@ -68,6 +79,8 @@ class EvalConfig:
             raise ValueError(f"max_starts must be >= 1, got {self.max_starts}")
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+        if self.repeats < 1:
+            raise ValueError(f"repeats must be >= 1, got {self.repeats}")
         if self.boundary not in ("clip", "wrap"):
             raise ValueError(f"boundary must be 'clip' or 'wrap', got {self.boundary!r}")
 
@@ -144,7 +157,7 @@ def evaluate(
     ``starts`` (flat frame indices) replaces the protocol's starting views (:func:`start_frames`);
     ``observer`` sees every step (the figures' example tracks and the data set summary use it).
     """
-    starts = start_frames(tracks, config) if starts is None else starts
+    starts = (start_frames(tracks, config) if starts is None else starts).repeat(config.repeats)  # repeats passes
     env_config = env_config_for(policy, config)
     generator = torch.Generator().manual_seed(config.seed)
     correct = np.zeros((starts.numel(), config.horizon + 1), dtype=bool)

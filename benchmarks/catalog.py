@@ -60,6 +60,9 @@ class MethodEntry:
     report_words: dict[str, str] = field(default_factory=dict)
     """What the report says about the method (its module's ``REPORT_WORDS``): captions of its
     hyper-parameter and variant tables, keys ``hyperparameters`` and ``variants``."""
+    eval_overrides: dict[str, Any] = field(default_factory=dict)
+    """Fields of the evaluation protocol this method is evaluated with besides the profile's (the
+    random baselines: ``repeats`` = 20, E-TRPO sec. V-C); ``--set eval.*`` goes on top."""
 
     def check_variant(self, variant: str) -> None:
         """``variant`` is one of ``variants``, or ``VARIANT@SETTING`` with a known setting
@@ -142,8 +145,17 @@ class OracleConfig:
             raise ValueError(f"n_candidates must be >= 2, got {self.n_candidates}")
 
 
+#: E-TRPO (sec. V-C) repeats its random strategy 20 times and reports the average.
+RANDOM_REPEATS = {"repeats": 20}
+
+
 def _baseline(
-    name: str, make: Callable[[Any], Policy], config_cls: type, paper: str, cheats: bool = False
+    name: str,
+    make: Callable[[Any], Policy],
+    config_cls: type,
+    paper: str,
+    cheats: bool = False,
+    eval_overrides: dict[str, Any] | None = None,
 ) -> MethodEntry:
     def train(env: Any, config: Any, seed: int, record: TrainingRecord) -> Policy:
         return make(config)
@@ -160,6 +172,7 @@ def _baseline(
         paper=paper,
         baseline=True,
         cheats=cheats,
+        eval_overrides=dict(eval_overrides or {}),
     )
 
 
@@ -176,12 +189,14 @@ def _baselines() -> dict[str, MethodEntry]:
             lambda c: baselines.RandomContinuous(),
             NoParameters,
             "uniform move in [-45, 45] degrees (TD3 4.3.1.2, E-TRPO V-C)",
+            eval_overrides=RANDOM_REPEATS,
         ),
         _baseline(
             "random_discrete",
             lambda c: baselines.RandomDiscrete(),
             NoParameters,
             "uniform over the 10 discrete moves (DQL code)",
+            eval_overrides=RANDOM_REPEATS,
         ),
         _baseline(
             "sequential",

@@ -47,7 +47,7 @@ from benchmarks.reporting.claims import budget_fractions, evaluate_claims
 from benchmarks.reporting.figures import FigureOutput
 from benchmarks.reporting.tables import Table
 from benchmarks.results import StoredResults
-from benchmarks.studies import STUDIES, Study
+from benchmarks.studies import STUDIES, Study, StudyUnavailable, resolve
 from data.germs import load_germs
 from data.rendered_report import contact_sheet
 from data.store import cache_root, load
@@ -385,6 +385,19 @@ def figure_blocks(outputs: Sequence[FigureOutput], stored: StoredResults) -> lis
     return blocks
 
 
+def capacity_fill_blocks(stored: StoredResults) -> tuple[list[Block], list[Table]]:
+    """The capacity study's buffer-fill table and its one-sentence verdict on the largest K."""
+    try:
+        entries = resolve(STUDIES["capacity"])
+    except StudyUnavailable:
+        return [], []
+    made = tables.buffer_fill_table(stored.tables.curves, entries, stored.arms)
+    if made is None:
+        return [], []
+    table, note = made
+    return [Heading(4, "Fig. 8: buffer fill per capacity K"), Text(note), TableBlock(table)], [table]
+
+
 def not_run_blocks(
     outputs: Sequence[FigureOutput], leaderboard_missing: Sequence[str], stored: StoredResults
 ) -> list[Block]:
@@ -472,6 +485,8 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
         blocks.append(Text("Not run: " + "; ".join(board_missing) + "."))
     blocks += why_blocks(stored, files)
     blocks += figure_blocks(outputs, stored)
+    fill_blocks, _fill_tables = capacity_fill_blocks(stored)
+    blocks += fill_blocks
     blocks += data_blocks
 
     method_tables = [

@@ -731,8 +731,10 @@ def read_failures(results_folder: Path, runs_root: Path | None = None) -> list[R
     return records
 
 
-PROTOCOL_FREE_FIELDS = ("seed",)
-"""Fields of a stored ``eval_config`` that differ between runs of one protocol (the run's seed)."""
+PROTOCOL_FREE_FIELDS = ("seed", "repeats", "validate_every")
+"""Fields of a stored ``eval_config`` that may differ between runs of one protocol: the run's
+seed, the passes a stochastic baseline is averaged over (``repeats``: the random baselines take
+20) and the validation curve's period during training (the test evaluation does not see it)."""
 
 
 def require_one_protocol(configs: dict[RunKey, dict[str, Any]], where: str = "the results") -> None:

@@ -15,14 +15,16 @@ The same code, by configuration only, gives the paper's ablations (sec. 4.3.2-4.
   (the N oldest unused, once N have arrived) and then discards it; no priorities, rho = 1;
 - ``woBC``: prioritized replay without bias correction (rho = 1; eq. 12 becomes eq. 10);
 - ``uniform``: uniform replay (Lin 1992), rho = 1;
-- ``ours-K1e4`` ... ``woBC-K1e6``: buffer capacity K in {1e4, 1e5, 1e6} (figure 8);
+- ``ours-K1e4`` ... ``woBC-K1e6``, ``maxnorm-K1e4`` ...: buffer capacity K in {1e4, 1e5, 1e6}
+  (figure 8), collected 100 transitions per update by 100 parallel episodes so that K = 1e6 fills;
+- ``ours-maxnorm``: eq. 11's rho divided by its minibatch maximum (prioritised replay's usual weights);
 - ``ddpg`` (E-TRPO's comparison, Lillicrap et al. 2016): one critic, no target smoothing, no
   policy delay, uniform replay, otherwise the same hyper-parameters.
 
 Where the paper is silent the choice is a ``Config`` field, explained in :data:`INTERPRETATIONS`
 (the report's deviations section): total steps and warm-up, bootstrapping at T_max, the form of
 rho before the buffer is full, the scale of the critic's action input, the maximal priority of new
-transitions, and parallel episodes.
+transitions, parallel episodes and transitions per update.
 """
 
 from __future__ import annotations
@@ -109,17 +111,22 @@ class Config:
     """Unstated: True treats the T_max-th move as a truncation and bootstraps from s_{t+1};
     False ends the return there (eq. 1 sums to T). Reaching the threshold never bootstraps."""
     total_steps: int = 20_000
-    """Unstated: transitions collected (= Algorithm 1's T, one update each). Read off a learning
-    curve of ``ours`` on the default synth data set (cross-fitted train beliefs; left arm, seed 0,
-    these networks; 3000 test starts every 2.5k transitions): test accuracy at k = T rose from
-    0.58 (2.5k) to 0.61 (7.5k) and stayed at 0.60-0.61 up to 20k, the mean over k = 1..T at
-    0.60-0.61 throughout, the training episode reward without trend after 5k (-1.3 to -1.9).
-    20k is about three times the plateau's onset; see INTERPRETATIONS."""
+    """Unstated: Algorithm 1's T, the steps of training, one update each (one transition each unless
+    ``transitions_per_update`` says more). 20k: on the default synth data set (left arm, seed 0) the
+    training episode reward (train split) has no trend after 5k transitions, and 20k is about three
+    times that onset. Never chosen on the test split; see INTERPRETATIONS for the validation curve."""
     learning_starts: int = 1_000
     """Unstated: updates begin once this many transitions are stored (Algorithm 1 samples from
     the first transition on; a short warm-up avoids fitting the first few episodes over and over)."""
     num_envs: int = 1
-    """Episodes advanced together; Algorithm 1 runs one (one update per transition either way)."""
+    """Episodes advanced together; Algorithm 1 runs one (one update per ``transitions_per_update``
+    stored transitions either way)."""
+    transitions_per_update: int = 1
+    """Not the paper's (Algorithm 1: 1): stored transitions per update. The run makes
+    ``total_steps`` steps of ``transitions_per_update`` transitions each (collect them with as many
+    parallel episodes, ``num_envs``), one update per step after the warm-up. The capacity study
+    (figure 8) uses 100 so that the largest buffer (K = 1e6) fills: 2e6 transitions at the paper's
+    budget, the buffer full from half-way on (see INTERPRETATIONS)."""
     precision: Literal["fp32", "bf16"] = "fp32"
     """Not the paper's (which states none; fp32 is PyTorch's default): "bf16" runs the updates'
     hidden layers in bf16 autocast, with fp32 weights, optimiser state, output layers, losses, TD
@@ -142,7 +149,8 @@ class Config:
             raise ValueError(f"gamma must lie in [0, 1], got {self.gamma}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must lie in (0, 1], got {self.tau}")
-        for name in ("batch_size", "horizon", "policy_delay", "total_steps", "num_envs", "log_every"):
+        counts = ("batch_size", "horizon", "policy_delay", "total_steps", "num_envs", "log_every")
+        for name in (*counts, "transitions_per_update"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.learning_starts < 0:
@@ -155,17 +163,31 @@ class Config:
     def n_critics(self) -> int:
         return 2 if self.twin_critics else 1
 
+    @property
+    def total_transitions(self) -> int:
+        """Transitions the run collects: ``total_steps`` steps of ``transitions_per_update`` each."""
+        return self.total_steps * self.transitions_per_update
+
 
 _UNCORRECTED = {"bias_correction": "none"}
 _CAPACITIES = {"K1e4": 10_000, "K1e5": 100_000, "K1e6": 1_000_000}
+#: Figure 8's capacity sweep: 100 parallel episodes, 100 stored transitions per update, so that at
+#: the paper's 20k updates the largest buffer (K = 1e6) holds 1e6 of the 2e6 transitions from
+#: half-way on (the quick profile's 1,000 updates fill K = 1e4 and 1e5 only).
+_FILL = {"num_envs": 100, "transitions_per_update": 100}
+#: The standard reading of the importance weights (Schaul et al. 2016): eq. 11's rho divided by
+#: the largest rho of the minibatch, (K P(i))^-1 / max_j (K P(j))^-1 (beta = 1, eq. 11's exponent).
+_MAX_NORMALISED = {"bias_correction": "per_beta", "per_beta": 1.0}
 
 VARIANTS: dict[str, dict[str, Any]] = {
     "ours": {},
     "woVTM": {"replay": "single_use", **_UNCORRECTED},
     "woBC": _UNCORRECTED,
     "uniform": {"replay": "uniform", **_UNCORRECTED},
-    **{f"ours-{name}": {"buffer_capacity": k} for name, k in _CAPACITIES.items()},
-    **{f"woBC-{name}": {"buffer_capacity": k, **_UNCORRECTED} for name, k in _CAPACITIES.items()},
+    "ours-maxnorm": _MAX_NORMALISED,
+    **{f"ours-{name}": {"buffer_capacity": k, **_FILL} for name, k in _CAPACITIES.items()},
+    **{f"woBC-{name}": {"buffer_capacity": k, **_FILL, **_UNCORRECTED} for name, k in _CAPACITIES.items()},
+    **{f"maxnorm-{name}": {"buffer_capacity": k, **_FILL, **_MAX_NORMALISED} for name, k in _CAPACITIES.items()},
     "ddpg": {
         "twin_critics": False,
         "target_smoothing": False,
@@ -185,11 +207,13 @@ PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
 INTERPRETATIONS: dict[str, str] = {
     "boundary": BOUNDARY_INTERPRETATION,
     "total_steps": (
-        "The paper gives no number of training steps. Algorithm 1's T counts moves, one update each. On "
-        "the default synth data set (left arm, seed 0, the paper's networks) test accuracy at k = T "
-        "plateaued by 7.5k transitions (0.58 at 2.5k, 0.60-0.61 from 7.5k to 20k) and the training "
-        "reward had no trend after 5k; the default 20k is about three times the plateau's onset. One "
-        "seed, measured on a shared CPU at 30-50 ms per update: to be confirmed with more seeds."
+        "The paper gives no number of training steps. Algorithm 1's T counts moves, one update each. An "
+        "earlier version of this text read 20k off a TEST-split accuracy curve, which model selection must "
+        "not see; that reading is withdrawn. 20k stands on the training split alone: on the default synth "
+        "data set (left arm, seed 0, the paper's networks) the training episode reward had no trend after 5k "
+        "transitions (-1.3 to -1.9), and 20k is about three times that onset. The validation check is "
+        "--set eval.validate_every=2500 (val_accuracy at k = T on the validation split every 2.5k "
+        "transitions); the budget is to be moved only on that curve. One seed, measured on a shared CPU."
     ),
     "learning_starts": (
         "Unstated. Algorithm 1 samples N transitions from the first move on; updates here begin once "
@@ -208,7 +232,11 @@ INTERPRETATIONS: dict[str, str] = {
         "K = 1e6 transitions. Kept as written by default ('capacity'); 'size' uses the current number "
         "of stored transitions (weights average 1 under P), 'per_beta' Schaul et al.'s (n P(i))^-beta "
         "normalised by the largest weight in the minibatch. The woBC, uniform and ddpg variants use "
-        "'none' (rho = 1)."
+        "'none' (rho = 1). As written, rho ~ n/K shrinks every TD target (measured rho ~3-5e-4 and critic "
+        "loss ~1e-6 after a few hundred steps), so ours-vs-woBC largely measures that shrinkage; the "
+        "standard reading, 'ours-maxnorm' and 'maxnorm-K*' (per_beta with beta = 1: eq. 11's rho divided by "
+        "its minibatch maximum, where K cancels), sits beside the literal one in the bc, capacity and "
+        "sampling studies."
     ),
     "critic_action_input": (
         "The critic's 137th input is the move; the paper does not say how it is scaled. Default: the "
@@ -234,17 +262,33 @@ INTERPRETATIONS: dict[str, str] = {
         "Algorithm 1 runs one episode at a time; num_envs episodes may advance together, with one "
         "update per stored transition still (default 1, as in the paper)."
     ),
+    "transitions_per_update": (
+        "The paper states K = 1e6 and compares K = 1e4, 1e5, 1e6 (fig. 8) but no training length. At the "
+        "default 20k transitions (one update each) K = 1e5 and 1e6 never fill, so woBC-K1e5 and woBC-K1e6 "
+        "trained bitwise-identical actors and the panels differed only by rho's 1/K. The capacity sweep's "
+        "variants (ours-K*, woBC-K*, maxnorm-K*) therefore run 100 parallel episodes and make one update per "
+        "100 stored transitions: the same 20k updates see 2e6 transitions, so K = 1e6 is full from update "
+        "~10k on (K = 1e4 from update 100, 1e5 from 1k). Their updates still replay each transition ~1.3 "
+        "times on average at K = 1e6, against ~120 times in Algorithm 1's one-per-transition stream, so the "
+        "sweep is a different data regime from 'ours' in the other studies; its cost: +15-20% wall time "
+        "(a move of 100 episodes costs about a fifth of an update) and 1.1 GB of buffer memory at K = 1e6. "
+        "The quick profile's 1,000 updates (1e5 transitions) fill K = 1e4 and 1e5 but not 1e6; the "
+        "report's fill table says so."
+    ),
 }
 
 
 def training_budget(config: Config) -> float:
-    """Training work in update-equivalents (the harness sizes runs by it): one update per stored
-    transition after the warm-up, woVTM one per N transitions; a move costs about 1/30 update."""
+    """Training work in update-equivalents (the harness sizes runs by it): one update per
+    ``transitions_per_update`` stored transitions after the warm-up, woVTM one per N transitions;
+    a move of the parallel episodes costs about 1/30 update, plus 1/600 per transition it stores."""
+    transitions = config.total_transitions
     if config.replay == "single_use":
-        updates = config.total_steps / config.batch_size
+        updates = transitions / config.batch_size
     else:
-        updates = max(config.total_steps - config.learning_starts + 1, 0)
-    return updates + config.total_steps / 30
+        updates = max(transitions - config.learning_starts, 0) / config.transitions_per_update + 1
+    moves = transitions / config.num_envs
+    return updates + moves / 30 + transitions / 600
 
 
 def training_env(config: Config) -> TrainingEnv:
@@ -363,6 +407,7 @@ class TD3VTM:
 
         self.obs = env.reset()
         self.transitions = 0
+        self.pending = 0  # stored transitions not yet paid for by an update (transitions_per_update)
         self.updates = 0
         self.episode_return = torch.zeros(env.num_envs)
         self.finished_returns: list[torch.Tensor] = []
@@ -400,14 +445,17 @@ class TD3VTM:
         self.episode_return = torch.where(done, 0.0, self.episode_return)
         self.obs = env.reset(mask=done | ~active)
 
-        # Lines 7-19: one update per new transition (woVTM: one per N unused transitions).
+        # Lines 7-19: one update per new transition (woVTM: one per N unused transitions), or per
+        # transitions_per_update of them (Config.transitions_per_update; the remainder carries over).
         if self.transitions < config.learning_starts:
             return
         if config.replay == "single_use":
             while self.replay.ready(config.batch_size):
                 self.update(self.replay.sample(config.batch_size, self.generator))
         else:
-            for _ in range(new):
+            self.pending += new
+            due, self.pending = divmod(self.pending, config.transitions_per_update)
+            for _ in range(due):
                 sample = self.replay.sample(config.batch_size, self.generator)  # line 8: eq. 7
                 delta = self.update(sample)
                 if config.replay == "prioritized":
@@ -457,6 +505,8 @@ class TD3VTM:
         """One row: episode reward, critic loss, mean |TD error|, rho and priority statistics."""
         returns = torch.cat(self.finished_returns)
         row: dict[str, float] = {"episodes": returns.numel(), "updates": self.updates}
+        if not isinstance(self.replay, SingleUseReplay):  # woVTM's buffer drops what it used: never fills
+            row["buffer_fill"] = self.fill()
         if returns.numel():
             row["episode_reward"] = returns.mean().item()
         if self.update_stats:
@@ -473,6 +523,11 @@ class TD3VTM:
         record.log(self.transitions, **row)
         self.finished_returns.clear()
         self.update_stats.clear()
+
+    def fill(self) -> float:
+        """Fraction of the buffer's capacity K holding transitions (1: full, the oldest being replaced);
+        logged as ``buffer_fill`` (not for woVTM's single-use buffer)."""
+        return len(self.replay) / self.replay.capacity
 
     def policy(self) -> DeterministicPolicy:
         return DeterministicPolicy(
@@ -517,12 +572,14 @@ class DeterministicPolicy(Policy):
 def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> DeterministicPolicy:
     """Algorithm 1: returns the policy network u(s; theta) after ``config.total_steps`` transitions."""
     run = TD3VTM(env, config, seed)
-    next_log = config.log_every
-    while run.transitions < config.total_steps:  # line 4
+    log_every = config.log_every * config.transitions_per_update
+    next_log = log_every
+    while run.transitions < config.total_transitions:  # line 4
         before = run.transitions
         run.iteration()  # lines 5-19
         record.advance(run.transitions - before)
         if run.transitions >= next_log:
             run.log(record)
-            next_log += config.log_every
+            record.checkpoint(run.transitions, run.policy)  # validation curve, if the harness asks
+            next_log += log_every
     return run.policy()  # line 20

@@ -36,7 +36,7 @@ from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import Policy
 from aorbench.tracks import TrackSet
 from benchmarks import catalog, studies
-from benchmarks.reporting import stats
+from benchmarks.reporting import stats, tables
 from benchmarks.reporting.claims import CLAIMS, SIGMA, SIGMA_BOUNDS, resolve_variant
 from benchmarks.results import ResultTables, StoredResults
 from benchmarks.studies import ResolvedEntry, Study
@@ -509,7 +509,7 @@ def report_curve_metrics() -> tuple[str, ...]:
     """The training-curve columns the report uses: those its figures draw and its claims test."""
     drawn = curve_metrics(list(studies.STUDIES.values()))
     tested = [metric for claim in CLAIMS for metric in claim.curve_metrics]
-    return tuple(dict.fromkeys([*drawn, *tested]))
+    return tuple(dict.fromkeys([*drawn, *tested, tables.BUFFER_FILL_METRIC]))
 
 
 def configuration_entries(stored: StoredResults) -> list[ResolvedEntry]:
