@@ -4,17 +4,18 @@ revisits, the position and history state encoders, and every method training und
 from __future__ import annotations
 
 import dataclasses
+import importlib
 
 import pytest
 import torch
 
+import methods
 from aorbench.config import replace_checked
 from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
 from aorbench.evaluate import EvalConfig, evaluate, first_frames, start_frames
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
 from baselines import RandomContinuous
-from methods import get_method, method_names
 from tests.conftest import make_dataset
 
 
@@ -164,9 +165,9 @@ def test_evaluation_under_an_encoder_feeds_the_encoded_state(three_class_tracks)
 
 # Every method trains under each encoder -----------------------------------------------------------------
 @pytest.mark.parametrize("state", ["belief+position", "belief+history"])
-@pytest.mark.parametrize("name", method_names())
+@pytest.mark.parametrize("name", sorted(methods.METHOD_MODULES))
 def test_every_method_trains_and_acts_under_each_encoder(small_synth, name, state):
-    module = get_method(name)
+    module = importlib.import_module(methods.METHOD_MODULES[name])
     config = replace_checked(module.Config(), module.PROFILE_BUDGETS["smoke"])
     training = module.training_env(config)
     env_config = dataclasses.replace(training.env, state=state, revisits="no_evidence")
