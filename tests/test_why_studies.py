@@ -119,7 +119,7 @@ def test_smoke_of_each_study(smoke_results):
         assert expected <= stored, name
     assert (runs.groupby(["method", "variant"]).size() == 13).all()  # k = 0..12, one seed, one arm
     first = runs[(runs["method"] == "random") & (runs["variant"] == "default@first-frame")]
-    assert first["n_starts"].max() == 24 * 2  # the first frame of each test track: 24 objects x 2 tracks
+    assert first["n_starts"].max() == 24 * 2 * 20  # the first frame of each test track (24 objects x 2), 20 repeats
     assert (smoke_results / "report").is_dir()
 
 
