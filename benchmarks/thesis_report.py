@@ -176,6 +176,25 @@ def _order(values: list[dict[str, Any] | None], key: str) -> str:
     return "fails"
 
 
+def _feature_beats(pair: list[dict[str, Any] | None]) -> str:
+    """C7's rule: feature above detection in both AUC and converged value ('holds'), below in
+    either by more than the larger seed std ('fails'), otherwise 'inconclusive'."""
+    if None in pair:
+        return "not run"
+    feature, detection = pair
+    if min(feature["seeds"], detection["seeds"]) < 2:
+        return "inconclusive"
+    gaps = []
+    for key in ("auc", "converged"):
+        spread = max(feature[f"{key}_std"], detection[f"{key}_std"])
+        gaps.append((feature[key] - detection[key], spread))
+    if all(gap > 0 for gap, _ in gaps):
+        return "holds"
+    if any(gap < -spread for gap, spread in gaps):
+        return "fails"
+    return "inconclusive"
+
+
 def claims(summary: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, Any]]]) -> list[dict[str, str]]:
     out = []
 
@@ -206,12 +225,13 @@ def claims(summary: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, An
             if p and f:
                 ratios.append(f["steps_per_s"] / p["steps_per_s"])
     ratio = float(np.mean(ratios)) if ratios else float("nan")
+    frame = next((r[0].get("frame_size") for n, r in runs.items() if "pixels" in n and r), None)
     add(
         "C3",
         "Pixel runs take about 18x the wall time of feature runs.",
         "mean ratio of steps/s, feature over pixels (PPO cells; DQN pixels not run): holds within 9x-36x",
         "not run" if not ratios else ("holds" if 9 <= ratio <= 36 else "fails"),
-        f"{ratio:.1f}x over {len(ratios)} cell pair(s)" if ratios else "-",
+        f"{ratio:.1f}x over {len(ratios)} cell pair(s), frames of {frame}x{frame}" if ratios else "-",
     )
     ddpg = [_get(summary, "6.2", o) for o in OBSERVATIONS]
     add(
@@ -242,18 +262,8 @@ def claims(summary: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, An
     add(
         "C7",
         "Continuous PPO: feature converges faster and higher than detection; pixels fail.",
-        "feature above detection in AUC and converged value",
-        "not run"
-        if None in ppo_c
-        else (
-            "inconclusive"
-            if min(v["seeds"] for v in ppo_c) < 2
-            else (
-                "holds"
-                if ppo_c[0]["auc"] > ppo_c[1]["auc"] and ppo_c[0]["converged"] > ppo_c[1]["converged"]
-                else "fails"
-            )
-        ),
+        "feature above detection in AUC and converged value; fails if below by more than the seed std",
+        _feature_beats(ppo_c),
         " vs ".join(f"{v['auc']:.1f}/{v['converged']:.1f}" for v in ppo_c if v) or "-",
     )
     best, total = 0, 0

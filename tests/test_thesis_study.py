@@ -86,3 +86,13 @@ def test_bad_study_input_is_one_line(tmp_path, capsys):
         errors[2],
     ]
     assert errors[2].startswith("error: unknown validation case 'nope'")
+
+
+def test_c7_rule_needs_a_gap_beyond_the_seeds_spread():
+    def entry(auc, converged):
+        return {"seeds": 2, "auc": auc, "auc_std": 1.0, "converged": converged, "converged_std": 1.0}
+
+    assert thesis_report._feature_beats([entry(5.0, 5.0), entry(4.0, 4.0)]) == "holds"
+    assert thesis_report._feature_beats([entry(4.0, 5.0), entry(4.5, 4.0)]) == "inconclusive"
+    assert thesis_report._feature_beats([entry(1.0, 5.0), entry(4.5, 4.0)]) == "fails"
+    assert thesis_report._feature_beats([None, entry(4.5, 4.0)]) == "not run"
