@@ -215,9 +215,11 @@ INTERPRETATIONS: dict[str, str] = {
         "earlier version of this text read 20k off a TEST-split accuracy curve, which model selection must "
         "not see; that reading is withdrawn. 20k stands on the training split alone: on the default synth "
         "data set (left arm, seed 0, the paper's networks) the training episode reward had no trend after 5k "
-        "transitions (-1.3 to -1.9), and 20k is about three times that onset. The validation check is "
-        "--set eval.validate_every=2500 (val_accuracy at k = T on the validation split every 2.5k "
-        "transitions); the budget is to be moved only on that curve. One seed, measured on a shared CPU."
+        "transitions (-1.3 to -1.9), and 20k is about three times that onset. Checked on the VALIDATION split "
+        "(--set eval.validate_every=2500; synth, left arm, seed 0, every validation frame): accuracy at k = 12 "
+        "0.597 at 3k, 0.603 at 5k, 0.594-0.609 from 8k to 18k and 0.613 at 20k (mean over k = 1..12 0.567 "
+        "rising to 0.598 at 20k): no decline, the best value at the last point, so 20k is kept. One seed, "
+        "measured on a shared CPU."
     ),
     "learning_starts": (
         "Unstated. Algorithm 1 samples N transitions from the first move on; updates here begin once "
