@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import ablation, thesis, thesis_report, validation
+from benchmarks import ablation, thesis, validation
+from benchmarks.reporting import thesis_report
 
 
 def test_both_studies_are_listed():

@@ -2,7 +2,8 @@
 numbers, Figures 6.1-6.4 (mean and a band of two standard deviations over seeds), the detector's
 counts, the claims C1-C7 and C11 with a verdict each, wall times, and what was not run.
 
-Reads the JSON runs :mod:`benchmarks.thesis` writes; imports nothing that trains. Verdict rules
+Reads the JSON runs :mod:`benchmarks.thesis` writes; imports nothing that trains (the study's
+definition is :mod:`benchmarks.thesis_study`). Verdict rules
 (one per claim, stated beside it in the report): ``holds`` / ``fails`` when the comparison the
 claim names comes out one way or the other, ``inconclusive`` with a single seed or when the
 difference lies within the seeds' spread, ``not run`` when a cell it needs was not trained.
@@ -17,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.thesis import BINS, INTERPRETATIONS, NOT_RUNNABLE, OBSERVATIONS, TABLES, THESIS_NUMBERS
+from benchmarks.thesis_study import BINS, INTERPRETATIONS, NOT_RUNNABLE, OBSERVATIONS, TABLES, THESIS_NUMBERS
 
 EPISODE = 128
 

@@ -1,0 +1,153 @@
+"""The thesis study's definition: its cells (algorithm x observation x N), profiles, the thesis's
+published numbers and the interpretations of its gaps. Shared by the runner
+(:mod:`benchmarks.thesis`) and the report (:mod:`benchmarks.reporting.thesis_report`), so that
+the report never imports what trains.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+THESIS_SEEDS = (1, 2, 4, 8, 10)
+BINS = (5, 7, 11)
+OBSERVATIONS = ("feature", "detection", "pixels")
+
+#: table -> (algorithm, action kind, K of "the mean of the last K training episodes").
+TABLES: dict[str, tuple[str, str, int]] = {
+    "6.1": ("dqn", "discrete", 25),
+    "6.2": ("ddpg", "continuous", 100),
+    "6.3": ("ppo", "discrete", 50),
+    "6.4": ("ppo", "continuous", 100),
+}
+#: The thesis's converged values (None: "not learned").
+THESIS_NUMBERS: dict[tuple[str, str, int], float | None] = {
+    ("6.1", "feature", 5): -77.39, ("6.1", "feature", 7): -70.64, ("6.1", "feature", 11): -85.22,
+    ("6.1", "detection", 5): -77.30, ("6.1", "detection", 7): -70.54, ("6.1", "detection", 11): -196.03,
+    ("6.1", "pixels", 5): -77.52, ("6.1", "pixels", 7): -73.52, ("6.1", "pixels", 11): -75.42,
+    ("6.3", "feature", 5): -258.21, ("6.3", "feature", 7): -180.62, ("6.3", "feature", 11): -239.92,
+    ("6.3", "detection", 5): -263.37, ("6.3", "detection", 7): -201.17, ("6.3", "detection", 11): -176.16,
+    ("6.3", "pixels", 5): None, ("6.3", "pixels", 7): None, ("6.3", "pixels", 11): None,
+    ("6.2", "feature", 0): -15.55, ("6.2", "detection", 0): -20.56, ("6.2", "pixels", 0): -29.10,
+    ("6.4", "feature", 0): -32.69, ("6.4", "detection", 0): -34.99, ("6.4", "pixels", 0): None,
+}  # fmt: skip
+
+#: Cells the suite cannot run, and why (the report lists them under "not run").
+NOT_RUNNABLE: dict[tuple[str, str], str] = {
+    ("dqn", "pixels"): "the suite's DQL module builds an MLP Q network only (no CNN trunk)",
+    ("ddpg", "pixels"): "TD3-VTM's actor and critics are MLPs only (no CNN trunk)",
+}
+
+INTERPRETATIONS: dict[str, str] = {
+    "dqn": (
+        "Table 5.1: Q network 64-32-16 ReLU, gamma 0.95, replay 1e6 (capped at the run's steps), batch 32, "
+        "lr 1e-4, epsilon-greedy 0.1 throughout. Unstated, chosen: Adam (the thesis's Keras stack), the MSE "
+        "loss, 'target updated every epoch' read as a hard copy every episode (128 steps), updates from 1,000 "
+        "stored transitions (a quarter of the run if shorter), greedy evaluation."
+    ),
+    "ddpg": (
+        "Table 5.3: actor 400-300 ReLU tanh, critic 400-300, gamma 0.99, replay 1e6 (capped), batch 64, actor "
+        "lr 1e-4, critic 1e-3, tau 1e-3. Deviations: the critic takes the action at its input (TD3-VTM's critic), "
+        "not at its second layer as the DDPG paper does; the noise is Gaussian (std 0.2 of the torque bound) "
+        "because the thesis names an OU process without its parameters and the suite's DDPG adds Gaussian noise."
+    ),
+    "ppo": (
+        "Tables 5.5-5.8: actor 64-64 tanh (continuous, Gaussian with a state-independent learned log sigma) or "
+        "ReLU (discrete), critic 64-64 tanh, lr 2.5e-4 (Adam), 10 epochs, value coefficient 1, clip 0.2, "
+        "gradient clip 5, entropy 0.01, gamma 0.99, rollouts of 128 steps. Unstated, chosen: GAE lambda 0.95; "
+        "'batch 160' read as the minibatch, with 5 copies so that a rollout (640 steps) splits into 4 of them; "
+        "images through the Nature-DQN CNN (the thesis code's PPO trunk)."
+    ),
+    "converged_value": (
+        "The mean return of the last K training episodes (K per table: 25, 100, 50, 100). A run with fewer "
+        "than 4K episodes (the quick and smoke profiles) uses its last quarter instead, and the table says so."
+    ),
+    "sample_efficiency": (
+        "Undefined in the thesis. Used here: the area under the learning curve (the mean of all training "
+        "episode returns, higher is better) and the environment steps until the running mean of 10 episodes "
+        "first reaches the threshold (the midpoint between the cell's first-10 and best running mean, pooled "
+        "per table)."
+    ),
+    "budgets": (
+        "The thesis's tables say 1e6 steps; its text (pixels 'within 1e5 steps'), its code's scripts (DDPG 1e5, "
+        "PPO discrete 1e5, PPO continuous 5e5) and published curves say 1e5: the paper profile uses those."
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One configuration of the thesis's tables."""
+
+    table: str
+    observation: str
+    bins: int
+    """N per joint; 0 for the continuous tables."""
+
+    @property
+    def algo(self) -> str:
+        return TABLES[self.table][0]
+
+    @property
+    def name(self) -> str:
+        return f"{self.algo}-{self.observation}-" + (f"N{self.bins}" if self.bins else "continuous")
+
+    @property
+    def runnable(self) -> bool:
+        return (self.algo, self.observation) not in NOT_RUNNABLE
+
+
+def all_cells() -> list[Cell]:
+    cells = []
+    for table, (_, kind, _) in TABLES.items():
+        for observation in OBSERVATIONS:
+            for bins in BINS if kind == "discrete" else (0,):
+                cells.append(Cell(table, observation, bins))
+    return cells
+
+
+@dataclass(frozen=True)
+class Profile:
+    """How much of the study runs: seeds, steps per algorithm, frame size, which cells."""
+
+    seeds: tuple[int, ...]
+    steps: dict[str, int]
+    """Algorithm (dqn, ddpg, ppo, ppo-continuous) -> environment steps per run."""
+    frame_size: int
+    detection_resets: int
+    cells: tuple[str, ...] | None = None
+    """Cell names to run; None: every runnable cell."""
+
+
+PROFILES: dict[str, Profile] = {
+    "smoke": Profile(
+        seeds=(1,),
+        steps={"dqn": 256, "ddpg": 256, "ppo": 640, "ppo-continuous": 640},
+        frame_size=40,
+        detection_resets=20,
+        cells=(
+            "dqn-feature-N5",
+            "dqn-detection-N5",
+            "ddpg-feature-continuous",
+            "ppo-feature-N5",
+            "ppo-feature-continuous",
+            "ppo-pixels-continuous",
+        ),
+    ),
+    "quick": Profile(
+        seeds=(1, 2),
+        steps={"dqn": 5_120, "ddpg": 5_120, "ppo": 5_120, "ppo-continuous": 5_120},
+        frame_size=64,
+        detection_resets=1_000,
+    ),
+    "paper": Profile(
+        seeds=THESIS_SEEDS,
+        steps={"dqn": 100_000, "ddpg": 100_000, "ppo": 100_000, "ppo-continuous": 500_000},
+        frame_size=256,
+        detection_resets=1_000,
+    ),
+}
+
+
+def budget(cell: Cell, profile: Profile) -> int:
+    key = "ppo-continuous" if cell.algo == "ppo" and not cell.bins else cell.algo
+    return profile.steps[key]
