@@ -284,8 +284,35 @@ def exclusive(runs_root: Path) -> Iterator[None]:
         yield
 
 
-def run_plan(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> list[RunFailure]:
-    """Run every run still to do; the driver writes each result as it arrives."""
+ESTIMATE_UP_FRONT = frozenset({"paper"})
+"""Profiles whose grid estimates its cost before it spends it (a short calibration, ~1-2 min, when
+no dry run has estimated these runs): the paper profile runs for tens of hours."""
+
+
+def run_weights(to_do: Sequence[RunSpec], estimates: dict[str, float]) -> tuple[list[float], bool]:
+    """Each run's weight in the progress bar: its estimated seconds where the estimates cover every
+    run to do (runs go longest first, so a count-based ETA is wrong by hours), else 1 per run.
+    Returns the weights (in ``to_do``'s order) and whether they are estimates."""
+    names = [spec.key.folder_name for spec in to_do]
+    if names and all(estimates.get(name, 0.0) > 0.0 for name in names):
+        return [estimates[name] for name in names], True
+    return [1.0] * len(names), False
+
+
+def announce(plan: Plan, wall_s: float | None, workers: int) -> str:
+    """The line a grid prints as it starts: what it will cost, and how to resume."""
+    cost = f"estimated {_duration(wall_s)} on {workers} worker{'s' if workers != 1 else ''}; " if wall_s else ""
+    return (
+        f"{cost}interrupt at any time (Ctrl-C, a crash, kill -9): the same command resumes where it stopped, "
+        f"finished runs are never redone (results in {plan.runs_root})"
+    )
+
+
+def run_plan(
+    plan: Plan, dataset: BeliefDataset, args: argparse.Namespace, estimates: dict[str, float] | None = None
+) -> list[RunFailure]:
+    """Run every run still to do; the driver writes each result as it arrives. ``estimates``
+    (folder name -> estimated seconds) weight the progress bar, so its ETA is one of time."""
     executor = make_executor(args.executor, args.workers, args.address)
     to_do = plan.to_do
     for line in plan.corrupt:
@@ -307,8 +334,18 @@ def run_plan(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> li
         run_seconds: dict[str, float] = {}
         started_utc = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
         started = time.monotonic()
-        bar = tqdm(total=len(to_do), desc="runs", unit="run", file=sys.stderr, dynamic_ncols=True)
-        for outcome in executor.run(to_do, plan.dataset, dataset, code):
+        weights, weighted = run_weights(to_do, estimates or {})
+        weight_of = {spec.key: weight for spec, weight in zip(to_do, weights, strict=True)}
+        bar = tqdm(
+            total=sum(weights),
+            desc="runs",
+            file=sys.stderr,
+            dynamic_ncols=True,
+            # Weighted by estimated seconds, the bar's percentage and ETA are of time, not of runs.
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}<{remaining}]",
+            postfix=f"0/{len(to_do)} runs" + (" (ETA from the estimate)" if weighted else ""),
+        )
+        for finished, outcome in enumerate(executor.run(to_do, plan.dataset, dataset, code), start=1):
             if isinstance(outcome, RunFailure):
                 failures.append(outcome)
                 _write_failure(Path(args.results), outcome)
@@ -325,8 +362,9 @@ def run_plan(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> li
                     provenance=outcome.provenance,
                 )
                 run_seconds[outcome.key.folder_name] = sum(outcome.provenance["wall_time_s"].values())
-                bar.set_postfix_str(f"{outcome.key.method}/{outcome.key.variant} s{outcome.key.seed}", refresh=False)
-            bar.update()
+                last = f"{outcome.key.method}/{outcome.key.variant} s{outcome.key.seed}"
+                bar.set_postfix_str(f"{finished}/{len(to_do)} runs, last {last}", refresh=False)
+            bar.update(weight_of[outcome.key])
         bar.close()
         _record_session(plan, args, started_utc, time.monotonic() - started, run_seconds, len(failures))
     return failures
@@ -467,13 +505,13 @@ def _duration(seconds: float) -> str:
     return f"{hours} h {minutes:02d} min" if hours else f"{minutes} min {seconds:02d} s"
 
 
-def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> None:
-    """Print the grid per (method, variant): runs done and to do, and the estimated wall time."""
+def estimate_runs(
+    plan: Plan, dataset: BeliefDataset, args: argparse.Namespace
+) -> tuple[dict[str, float], dict[tuple[str, str], list[int | float]], float]:
+    """Estimated seconds of every run still to do (folder name -> s), the per-(method, variant)
+    rows [done, to do, seconds] and the makespan on ``args.workers``; stored under
+    ``RESULTS/estimates/`` for the session record, the report and the progress bar."""
     to_do = plan.to_do
-    for line in plan.corrupt:
-        print(f"corrupt (will be redone): {line}")
-    for reason in plan.grid.unavailable.values():
-        print(f"unavailable: {reason}")
     measured = _measured_seconds(plan.runs_root)
     timings = calibrate(plan, dataset) if to_do else {}
     rows: dict[tuple[str, str], list[int | float]] = {}
@@ -489,16 +527,28 @@ def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> Non
         row[1] += 1
         row[2] += seconds
         estimates[spec.key.folder_name] = seconds
+    workers = args.workers or default_workers()
+    wall_s = makespan(list(estimates.values()), workers)
+    if estimates:
+        path = estimate_path(Path(args.results), plan.dataset.name, plan.dataset.hash, plan.profile.name)
+        write_estimate(path, workers, estimates, wall_s)
+    return estimates, rows, wall_s
+
+
+def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> None:
+    """Print the grid per (method, variant): runs done and to do, and the estimated wall time."""
+    to_do = plan.to_do
+    for line in plan.corrupt:
+        print(f"corrupt (will be redone): {line}")
+    for reason in plan.grid.unavailable.values():
+        print(f"unavailable: {reason}")
+    _estimates, rows, wall_s = estimate_runs(plan, dataset, args)
     width = max([len("method / variant"), *(len(f"{m} / {v}") for m, v in rows)])
     print(f"{'method / variant':<{width}}  done  to do  est. run-s")
     for (method, variant), (done, pending, seconds) in rows.items():
         print(f"{method + ' / ' + variant:<{width}}  {done:4d}  {pending:5d}  {seconds:10.1f}")
     workers = args.workers or default_workers()
     plural = "s" if workers != 1 else ""
-    wall_s = makespan(list(estimates.values()), workers)
-    if estimates:
-        path = estimate_path(Path(args.results), plan.dataset.name, plan.dataset.hash, plan.profile.name)
-        write_estimate(path, workers, estimates, wall_s)
     print(
         f"{len(plan.grid.runs)} runs ({plan.profile.name} profile, {plan.dataset.name}-{plan.dataset.hash[:8]}, "
         f"studies: {', '.join(plan.grid.studies) or 'none'}): {len(plan.done)} done, {len(to_do)} to do"
@@ -544,7 +594,18 @@ def run_cli(args: argparse.Namespace, studies: Sequence[Study], strict: bool) ->
     if args.dry_run:
         dry_run(grid_plan, dataset, args)
         return 0
-    failures = run_plan(grid_plan, dataset, args)
+    path = estimate_path(Path(args.results), grid_plan.dataset.name, grid_plan.dataset.hash, grid_plan.profile.name)
+    estimates = estimated_runs(path)
+    wall_s = None
+    to_do_names = [spec.key.folder_name for spec in grid_plan.to_do]
+    if grid_plan.profile.name in ESTIMATE_UP_FRONT and not all(name in estimates for name in to_do_names):
+        print("estimating the grid's cost first (a short calibration)...", file=sys.stderr)
+        estimates, _rows, wall_s = estimate_runs(grid_plan, dataset, args)
+    elif to_do_names and all(name in estimates for name in to_do_names):
+        wall_s = makespan([estimates[name] for name in to_do_names], args.workers or default_workers())
+    if grid_plan.to_do:
+        print(announce(grid_plan, wall_s, args.workers or default_workers()), file=sys.stderr)
+    failures = run_plan(grid_plan, dataset, args, estimates)
     build_outputs(args, grid_plan.runs_root, grid_plan.profile.name)
     if failures:
         print(

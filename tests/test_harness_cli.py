@@ -152,6 +152,31 @@ def test_a_session_records_its_cost_beside_the_dry_run_estimate(capsys, tmp_path
     assert table.display.shape[0] == 1 and "wall / ideal" in table.display.columns
 
 
+def test_a_grid_says_its_cost_and_how_to_resume_and_weights_its_bar_by_time(capsys, tmp_path):
+    argv = _args(tmp_path, "--method", "cem_linear", "--method", "random", "--seeds", "2", "--workers", "1")
+    assert replicate.main([*argv, "--dry-run"]) == 0
+    (estimate,) = (tmp_path / "results" / "estimates").iterdir()
+    per_run = results.estimated_runs(estimate)
+    capsys.readouterr()
+    assert replicate.main(argv) == 0
+    err = capsys.readouterr().err
+    expected = replicate._duration(replicate.makespan(list(per_run.values()), workers=1))
+    assert f"estimated {expected} on 1 worker" in err and "the same command resumes where it stopped" in err
+    assert "(ETA from the estimate)" in err  # the dry run covered every run: the bar is one of time
+
+
+def test_run_weights_are_estimated_seconds_only_when_every_run_has_one():
+    extra = [("random", None), ("sequential", None)]
+    spec = build_grid([], get_profile("smoke"), DatasetRef("synth", "ab" * 32), extra_runs=extra).runs
+    names = [s.key.folder_name for s in spec]
+    assert len(names) >= 2
+    weights, weighted = replicate.run_weights(spec, {name: 10.0 * (i + 1) for i, name in enumerate(names)})
+    assert weighted and weights == [10.0 * (i + 1) for i in range(len(names))]
+    partial = {names[0]: 5.0}
+    assert replicate.run_weights(spec, partial) == ([1.0] * len(names), False)  # one run lacks an estimate
+    assert replicate.run_weights(spec, {}) == ([1.0] * len(names), False)
+
+
 def test_calibrated_estimates_scale_with_work_and_starts(example_registered):
     spec = build_grid([], get_profile("quick"), DatasetRef("synth", "ab" * 32), extra_runs=[("cem_linear", None)]).runs[
         0
