@@ -342,7 +342,7 @@ def run_plan(
             file=sys.stderr,
             dynamic_ncols=True,
             # Weighted by estimated seconds, the bar's percentage and ETA are of time, not of runs.
-            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}<{remaining}]",
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}{postfix}]",
             postfix=f"0/{len(to_do)} runs" + (" (ETA from the estimate)" if weighted else ""),
         )
         for finished, outcome in enumerate(executor.run(to_do, plan.dataset, dataset, code), start=1):
