@@ -7,7 +7,7 @@ instead: several action dimensions or a categorical head, two hidden layers, a s
 learned log sigma, episodes of any length reset as they end inside a rollout, advantage
 normalisation, one optimiser for actor and critic with a value coefficient and gradient-norm
 clipping. Adapting PPO-DE to all of that would change most of its lines, so this is its own
-module; the two share :func:`aorbench.rollout.gae`'s equation, not its storage (PPO-DE's rollout
+module; the two share :func:`aorbench.rollout.gae`, not their rollout storage (PPO-DE's rollout
 has no reset inside a batch).
 
 One iteration: ``num_envs`` copies run ``rollout_steps`` steps under pi_old (an episode that ends
@@ -35,6 +35,7 @@ from aorbench.env import EnvConfig
 from aorbench.nn import mlp
 from aorbench.policy import Policy, register_policy
 from aorbench.record import TrainingRecord
+from aorbench.rollout import gae
 from methods import TrainingEnv
 
 PAPER = "Schulman et al. 2017, Proximal Policy Optimization Algorithms (arXiv:1707.06347)"
@@ -248,14 +249,9 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> PPOPol
             next_value = net.value(obs)
         # GAE (Schulman et al. 2016): an ended step (terminal, or truncated with its bootstrap
         # already in the reward) neither bootstraps nor carries the sum past itself.
-        advantages = torch.zeros(S, B)
-        running = torch.zeros(B)
-        for t in range(S - 1, -1, -1):
-            next_v = next_value if t == S - 1 else buf_val[t + 1]
-            nonterminal = 1.0 - buf_end[t]
-            delta = buf_rew[t] + config.gamma * next_v * nonterminal - buf_val[t]
-            running = delta + config.gamma * config.gae_lambda * nonterminal * running
-            advantages[t] = running
+        ended = buf_end.bool()
+        values = torch.cat([buf_val, next_value[None]])
+        advantages = gae(buf_rew, values, ended, ended, config.gamma, config.gae_lambda)
         returns = advantages + buf_val
         flat = {
             "obs": buf_obs.reshape(S * B, D),
