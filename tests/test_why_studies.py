@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pandas as pd
 import pytest
 
@@ -204,3 +206,18 @@ def test_the_report_has_the_why_section(smoke_results, tmp_path):
 def test_no_why_section_without_its_runs():
     tables = _runs({key: value for key, value in HAND.items() if "@" not in key[1]})
     assert why.why_document(tables) is None
+
+
+def test_best_planner_against_random_uses_the_welch_interval_of_the_verdicts():
+    """TD3-VTM 0.58, 0.6, 0.62 against random's 0.7 on 3 seeds: difference -0.1, standard error
+    0.02 / sqrt(3) = 0.011547 with 2 degrees of freedom (random has no spread), t_{0.975, 2} = 4.302653:
+    the interval is -0.1 -+ 0.049683. (A percentile bootstrap would give about -0.1 -+ 0.016.)"""
+    tables = _runs(HAND)
+    _, per_setting = why.best_per_setting(tables)
+    common = next(item for item in per_setting if item["setting"] == "common protocol")
+    assert common["ci_low"] == pytest.approx(-0.149683, abs=1e-6)
+    assert common["ci_high"] == pytest.approx(-0.050317, abs=1e-6)
+    assert common["verdict"] == "trails random"
+    one_seed = _runs({("td3_vtm", "ours"): [0.9], ("random", "default"): [0.7, 0.7]})
+    alone = next(item for item in why.best_per_setting(one_seed)[1] if item["setting"] == "common protocol")
+    assert alone["verdict"] == "inconclusive (one seed)" and math.isnan(alone["ci_low"])

@@ -224,8 +224,10 @@ def holm(p_values: np.ndarray) -> np.ndarray:
     return adjusted
 
 
-def contrast(samples: Sequence[np.ndarray], weights: Sequence[float], reference: float = 0.0) -> Estimate:
-    """``sum_i weights[i] * mean(samples[i]) - reference`` and its 95% Welch t-interval.
+def contrast(
+    samples: Sequence[np.ndarray], weights: Sequence[float], reference: float = 0.0, confidence: float = CONFIDENCE
+) -> Estimate:
+    """``sum_i weights[i] * mean(samples[i]) - reference`` and its Welch t-interval at ``confidence``.
 
     Two samples with weights (+1, -1) give the difference of means (A - B); four with
     (+1, -1, -1, +1) a difference of differences (does a gap grow?); one sample with weight 1 and
@@ -240,7 +242,7 @@ def contrast(samples: Sequence[np.ndarray], weights: Sequence[float], reference:
     variances = np.array([array.var(ddof=1) if array.size > 1 else math.nan for array in arrays])
     counts = np.array([array.size for array in arrays])
     value, se, df = welch(means, variances, counts, weights)
-    low, high = t_interval(value - reference, se, df)
+    low, high = t_interval(value - reference, se, df, confidence)
     return Estimate(float(value - reference), float(low), float(high), float(se), float(df))
 
 

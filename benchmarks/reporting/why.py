@@ -8,8 +8,8 @@ and builds, for the report:
   (:func:`benchmarks.reporting.claims.evaluate_claims` on the claim with every configuration read under the
   setting);
 - one figure per axis: accuracy at k = T of each learned planner, random and the oracle under
-  each setting (mean over seeds, 95% bootstrap CI);
-- per setting, the best learned planner against random: the difference at k = T with its 95% CI,
+  each setting (mean over seeds, 95% t-interval);
+- per setting, the best learned planner against random: the difference at k = T with its 95% Welch t-interval,
   and the fraction of the random-to-oracle gap it closes; and the best over every setting, whose
   CI is widened for having been picked out of N configurations on the test split (Bonferroni:
   level 1 - 0.05 / N), so the pick does not make it look better than it is;
@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
-from scipy import stats as scipy_stats
 
 from benchmarks import catalog
 from benchmarks.reporting import stats
@@ -168,21 +167,11 @@ def claims_matrix(tables: ResultTables) -> Table:
 
 # Learned planners against random and the oracle ---------------------------------------------------------
 def _difference(a: np.ndarray, b: np.ndarray, confidence: float) -> tuple[float, float, float]:
-    """mean(a) - mean(b) and its unpaired percentile-bootstrap CI at ``confidence``."""
-    value = float(a.mean() - b.mean())
-    if min(a.size, b.size) < 2:
-        return value, math.nan, math.nan
-    result = scipy_stats.bootstrap(
-        (a, b),
-        lambda x, y, axis: x.mean(axis=axis) - y.mean(axis=axis),
-        n_resamples=stats.N_RESAMPLES,
-        confidence_level=confidence,
-        method="percentile",
-        paired=False,
-        vectorized=True,
-        rng=np.random.default_rng(stats.BOOTSTRAP_SEED),
-    )
-    return value, float(result.confidence_interval.low), float(result.confidence_interval.high)
+    """mean(a) - mean(b) and its Welch t-interval at ``confidence`` (NaN ends with one seed): the
+    statistic of every verdict in the report (:func:`benchmarks.reporting.stats.contrast`), calibrated
+    at 3-10 seeds where a percentile bootstrap is not."""
+    estimate = stats.contrast([a, b], [1.0, -1.0], confidence=confidence)
+    return estimate.value, estimate.ci_low, estimate.ci_high
 
 
 def _beats(low: float, high: float) -> str:
@@ -269,7 +258,7 @@ def best_per_setting(tables: ResultTables) -> tuple[Table, list[dict]]:
     table = Table(
         "why_best_per_setting",
         "Per setting, the learned planner with the highest mean test accuracy at k = T against uniform-random "
-        "moves under the same setting (difference of means over seeds, 95% bootstrap CI), and the fraction of the "
+        "moves under the same setting (difference of means over seeds, 95% Welch t-interval), and the fraction of the "
         "random-to-oracle gap it closes ((best − random) / (oracle − random))",
         pd.DataFrame(display),
         pd.DataFrame(data),
@@ -343,7 +332,7 @@ def axis_figure(tables: ResultTables, study_name: str) -> WhyFigure | None:
                 values = at_horizon(tables, config(method, variant, label, setting), arm)
                 if not values.size:
                     continue
-                low, high = stats.mean_ci(values[:, None])
+                estimate = stats.contrast([values], [1.0])  # the mean's t-interval, as the verdicts use
                 rows.append(
                     {
                         "study": study_name,
@@ -352,8 +341,8 @@ def axis_figure(tables: ResultTables, study_name: str) -> WhyFigure | None:
                         "label": label,
                         "n_seeds": values.size,
                         "mean": values.mean(),
-                        "ci_low": float(low[0]),
-                        "ci_high": float(high[0]),
+                        "ci_low": estimate.ci_low,
+                        "ci_high": estimate.ci_high,
                     }
                 )
     if not rows:
@@ -380,7 +369,7 @@ def axis_figure(tables: ResultTables, study_name: str) -> WhyFigure | None:
     png, svg = render(figure)
     study = get_study(study_name)
     caption = (
-        f"{study.title}: test accuracy at k = T (mean over seeds, 95% bootstrap CI) of each learned planner, "
+        f"{study.title}: test accuracy at k = T (mean over seeds, 95% t-interval) of each learned planner, "
         "uniform-random moves and the (cheating) oracle under each setting"
     )
     return WhyFigure(f"why_{study_name}", caption, png, svg, frame)
