@@ -201,6 +201,13 @@ class ActorCritic(nn.Module):
 
 
 # Training ------------------------------------------------------------------------------------------
+def sample_action(dist: torch.distributions.Distribution, generator: torch.Generator) -> torch.Tensor:
+    """A draw from pi(.|s) with ``generator`` (``Distribution.sample`` would use torch's global one)."""
+    if isinstance(dist, torch.distributions.Categorical):
+        return torch.multinomial(dist.probs, 1, generator=generator).squeeze(-1)
+    return dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator)
+
+
 def _obs_shape(env: Any) -> tuple[int, ...]:
     return tuple(getattr(env, "observation_shape", (env.observation_dim,)))
 
@@ -230,7 +237,8 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> PPOPol
         with torch.no_grad():
             for t in range(S):
                 dist = net.dist(obs)
-                action = dist.sample()
+                # The run's own generator, never torch's global one: same seed, same run.
+                action = sample_action(dist, generator)
                 buf_obs[t], buf_act[t] = obs, action
                 buf_logp[t], buf_val[t] = net.log_prob(dist, action), net.value(obs)
                 step = env.step(action.long() if discrete else action.squeeze(-1) if action_dim == 1 else action)
@@ -322,10 +330,7 @@ class PPOPolicy(Policy):
     def act(self, obs: torch.Tensor, env: Any, generator: torch.Generator) -> torch.Tensor:
         dist = self.net.dist(obs)
         if self.action == "sample":
-            if self.net.discrete:
-                out = torch.multinomial(dist.probs, 1, generator=generator).squeeze(-1)
-            else:
-                out = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator)
+            out = sample_action(dist, generator)
         else:
             out = dist.probs.argmax(-1) if self.net.discrete else dist.mean
         return out if self.net.discrete or self.action_dim > 1 else out.squeeze(-1)

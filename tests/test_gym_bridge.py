@@ -149,3 +149,62 @@ def test_ppo_continuous_saves_and_reloads(tmp_path):
     save_policy(policy, tmp_path / "p.pt")
     obs = env.reset()
     assert torch.equal(load_policy(tmp_path / "p.pt").act(obs, env, None), policy.act(obs, env, None))
+
+
+# Determinism: a seed fixes a run on the bridge, whatever torch's global generator holds ------------
+def _weights(policy) -> list[torch.Tensor]:
+    return [t.clone() for net in policy.networks().values() for t in net.state_dict().values()]
+
+
+def _short_pendulum() -> gymnasium.Env:
+    return gymnasium.make("Pendulum-v1", max_episode_steps=50)
+
+
+def _train_on_bridge(method: str, global_seed: int):
+    """One short run with seed 0 after torch's global generator was set to ``global_seed``: a draw
+    from the global generator would make two runs differ."""
+    torch.manual_seed(global_seed)
+    if method == "ppo":
+        env = GymVecEnv(_short_pendulum, num_envs=2, seed=0)
+        policy = ppo.train(env, ppo.Config(num_envs=2, total_steps=256, rollout_steps=64), 0, TrainingRecord())
+    elif method == "dql":
+        env = GymVecEnv("CartPole-v1", num_envs=2, seed=0)
+        config = dql.Config(
+            hidden_sizes=(32,), horizon=500, num_envs=2, iterations=150, learning_starts=64, batch_size=32
+        )
+        policy = dql.train(env, config, 0, TrainingRecord())
+    else:
+        env = GymVecEnv(_short_pendulum, num_envs=2, seed=0)
+        policy = td3_vtm.train(env, _td3_config(variant=method, horizon=50, total_steps=300), 0, TrainingRecord())
+    return env, policy
+
+
+@pytest.mark.parametrize("method", ["ppo", "dql", "uniform", "ddpg"])
+def test_same_seed_same_episode_returns_and_weights(method, tmp_path):
+    from aorbench.policy import load_policy, save_policy
+
+    env_a, policy_a = _train_on_bridge(method, global_seed=1)
+    env_b, policy_b = _train_on_bridge(method, global_seed=2)
+    assert len(env_a.episodes) >= 2
+    np.testing.assert_array_equal(env_a.episodes.returns(), env_b.episodes.returns())
+    np.testing.assert_array_equal(env_a.episodes.steps(), env_b.episodes.steps())
+    weights_a, weights_b = _weights(policy_a), _weights(policy_b)
+    assert weights_a and all(torch.equal(a, b) for a, b in zip(weights_a, weights_b, strict=True))
+    # A saved and reloaded policy is the same network, acting the same.
+    save_policy(policy_a, tmp_path / "p.pt")
+    loaded = load_policy(tmp_path / "p.pt")
+    assert all(torch.equal(a, b) for a, b in zip(weights_a, _weights(loaded), strict=True))
+    obs = env_a.reset()
+    assert torch.equal(loaded.act(obs, env_a, torch.Generator()), policy_a.act(obs, env_a, torch.Generator()))
+
+
+def test_ppo_sampling_policy_draws_only_from_the_given_generator():
+    env = GymVecEnv(_short_pendulum, num_envs=2, seed=0)
+    config = ppo.Config(num_envs=2, total_steps=64, rollout_steps=64, eval_action="sample")
+    policy = ppo.train(env, config, 0, TrainingRecord())
+    obs = env.reset()
+    torch.manual_seed(1)
+    first = policy.act(obs, env, torch.Generator().manual_seed(5))
+    torch.manual_seed(2)
+    assert torch.equal(first, policy.act(obs, env, torch.Generator().manual_seed(5)))
+    assert not torch.equal(first, policy.act(obs, env, torch.Generator().manual_seed(6)))
