@@ -321,8 +321,10 @@ class PPOPolicy(Policy):
         self.config = config if isinstance(config, Config) else _config_from_dict(config)
         self.obs_shape, self.action_dim, self.n_actions, self.action = tuple(obs_shape), action_dim, n_actions, action
         self.action_kind = action_kind
-        self.net = copy.deepcopy(net) if net is not None else ActorCritic(
-            self.obs_shape, action_kind, action_dim, n_actions, self.config
+        self.net = (
+            copy.deepcopy(net)
+            if net is not None
+            else ActorCritic(self.obs_shape, action_kind, action_dim, n_actions, self.config)
         )
         self.net.requires_grad_(False).eval()
 
