@@ -42,7 +42,7 @@ from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
 from benchmarks import catalog, results
 from benchmarks.profiles import PROFILES
-from benchmarks.reporting import figures, tables, why
+from benchmarks.reporting import figures, tables, thesis_report, why
 from benchmarks.reporting.claims import budget_fractions, evaluate_claims
 from benchmarks.reporting.figures import FigureOutput
 from benchmarks.reporting.tables import Table
@@ -414,6 +414,35 @@ def not_run_blocks(
     return blocks
 
 
+def gymnasium_blocks(stored: StoredResults, thesis_runs: Path | None) -> list[Block]:
+    """Where the thesis's claims above come from, and the validation against Stable-Baselines3."""
+    blocks: list[Block] = [Heading(2, "Gymnasium tasks: the thesis study and the SB3 validation")]
+    if thesis_runs is None:
+        blocks.append(Text("No thesis-reacher run is stored: its claims (C1-C11) are not in the claims tables."))
+        blocks.append(Command("python -m benchmarks.ablation thesis-reacher --profile quick"))
+    else:
+        blocks.append(
+            Text(
+                f"The claims table's thesis rows (figure Thesis ...) are judged on the thesis-reacher runs of profile "
+                f"{thesis_runs.name}; Tables 6.1-6.4 beside the thesis's numbers and Figures 6.1-6.4 are in its own "
+                "report, rebuilt by the same command that trains it:"
+            )
+        )
+        blocks.append(Command(f"python -m benchmarks.ablation thesis-reacher --profile {thesis_runs.name}"))
+    validation_folder = stored.results_folder / thesis_report.VALIDATION_FOLDER
+    shown = None
+    for name in [stored.profile, *thesis_report.PROFILE_ORDER]:
+        shown = thesis_report.validation_table(validation_folder, name)
+        if shown is not None:
+            break
+    if shown is None:
+        blocks.append(Text("No validation against Stable-Baselines3 is stored."))
+        blocks.append(Command("python -m benchmarks.ablation validation --profile quick"))
+    else:
+        blocks.append(TableBlock(shown))
+    return blocks
+
+
 def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[Block], dict[str, bytes]]:
     """Every block of the report and every file it writes (relative path -> bytes)."""
     dataset, why = find_dataset(stored.dataset_hash, germs_dir)
@@ -428,6 +457,10 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     claim_results = evaluate_claims(
         stored.tables, budgets=budget_fractions(stored.configs), failed=summary.failed_configurations(failures)
     )
+    # The thesis study's claims join the papers' (same machinery, same tables) when its runs are stored.
+    thesis_runs = thesis_report.find_runs(stored.results_folder, stored.profile)
+    if thesis_runs is not None:
+        claim_results += thesis_report.claim_results(thesis_runs)
     claim_tables = [tables.claims_summary(claim_results), tables.claims_details(claim_results)]
     failure_blocks, _failure_tables = summary.failed_run_blocks(failures)
     board_tables, board_missing = leaderboard_tables(stored)
@@ -470,6 +503,7 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
     blocks += [Heading(2, "Claims"), Text("Verdict rules (stated once):"), Items(tuple(tables.verdict_rules_text()))]
     blocks += [TableBlock(table) for table in claim_tables]
     blocks += failure_blocks
+    blocks += gymnasium_blocks(stored, thesis_runs)
 
     blocks += [
         Heading(2, "Leaderboard"),

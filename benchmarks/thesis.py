@@ -25,6 +25,7 @@ import fnmatch
 import json
 import sys
 import time
+import traceback
 from pathlib import Path
 from typing import Any
 
@@ -188,21 +189,33 @@ def run_study(profile_name: str, out: Path, report_dir: Path, only: str | None =
         report["wall_s"] = time.perf_counter() - start
         detection_path.write_text(json.dumps(report))
         print(f"detection: {report['detection_rate']:.3f} found, mean error {report['mean_error_m'] * 1000:.2f} mm")
+    from benchmarks.reporting import thesis_report
+
+    failed_dir = runs / thesis_report.FAILED_SUBFOLDER
+    failures = 0
     for cell in cells:
         for seed in profile.seeds:
             path = runs / f"{cell.name}-seed{seed}.json"
             if path.exists():
                 continue
-            row = run_cell(cell, profile, seed)
+            try:
+                row = run_cell(cell, profile, seed)
+            except Exception as error:  # one run's failure is recorded; the others still run
+                failures += 1
+                failed_dir.mkdir(exist_ok=True)
+                message = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}".rstrip(": ")
+                record = {"cell": cell.name, "seed": seed, "error": message, "traceback": traceback.format_exc()}
+                (failed_dir / path.name).write_text(json.dumps(record))
+                print(f"{cell.name} seed {seed}: FAILED ({message}); rerun the same command to retry", flush=True)
+                continue
             staging = path.with_suffix(".tmp")
             staging.write_text(json.dumps(row))
             staging.replace(path)
+            (failed_dir / path.name).unlink(missing_ok=True)
             print(f"{cell.name} seed {seed}: {row['steps']} steps in {row['wall_s']:.0f} s", flush=True)
-    from benchmarks.reporting import thesis_report
-
     thesis_report.build(runs, report_dir / profile_name)
     print(f"report: {report_dir / profile_name / 'report.md'}")
-    return 0
+    return 1 if failures else 0
 
 
 @cli_entry

@@ -29,7 +29,7 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
     for rows in runs.values():
         assert len(rows[0]["episode_returns"]) == rows[0]["steps"] // 128
     report = (tmp_path / "p" / "smoke" / "report.md").read_text()
-    for needle in ("Table 6.1", "Table 6.4", "-77.39", "not learned", "| C3:", "| C11:", "Detection over 20 resets"):
+    for needle in ("Table 6.1", "Table 6.4", "-77.39", "not learned", "| C3 |", "| C11 |", "Detection over 20 resets"):
         assert needle in report
     assert (tmp_path / "p" / "smoke" / "figure-6.4.png").exists()
     # Rebuilding from the stored runs alone gives the same report.
@@ -62,20 +62,6 @@ def test_validation_verdict_is_within_sb3s_ci_or_better():
     assert worse[0]["verdict"] == "worse"
 
 
-def test_converged_value_uses_the_last_k_or_the_last_quarter():
-    row = {"episode_returns": list(range(100))}
-    assert thesis_report.converged(row, 25) == (float(np.mean(range(75, 100))), 25)
-    assert thesis_report.converged(row, 50) == (float(np.mean(range(75, 100))), 25)  # fewer than 4K episodes
-
-
-def test_claim_order_rule():
-    entry = {"seeds": 3, "auc_std": 1.0, "converged_std": 1.0}
-    assert thesis_report._order([{**entry, "auc": 3.0}, {**entry, "auc": 0.0}], "auc") == "holds"
-    assert thesis_report._order([{**entry, "auc": 0.0}, {**entry, "auc": 3.0}], "auc") == "fails"
-    assert thesis_report._order([{**entry, "auc": 0.0}, {**entry, "auc": 0.5}], "auc") == "inconclusive"
-    assert thesis_report._order([None, {**entry, "auc": 0.5}], "auc") == "not run"
-
-
 def test_bad_study_input_is_one_line(tmp_path, capsys):
     assert ablation.main(["thesis-reacher", "--profile", "huge", "--out", str(tmp_path)]) == 2
     assert ablation.main(["thesis-reacher", "--profile", "smoke", "--cells", "sac-*", "--out", str(tmp_path)]) == 2
@@ -87,13 +73,3 @@ def test_bad_study_input_is_one_line(tmp_path, capsys):
         errors[2],
     ]
     assert errors[2].startswith("error: unknown validation case 'nope'")
-
-
-def test_c7_rule_needs_a_gap_beyond_the_seeds_spread():
-    def entry(auc, converged):
-        return {"seeds": 2, "auc": auc, "auc_std": 1.0, "converged": converged, "converged_std": 1.0}
-
-    assert thesis_report._feature_beats([entry(5.0, 5.0), entry(4.0, 4.0)]) == "holds"
-    assert thesis_report._feature_beats([entry(4.0, 5.0), entry(4.5, 4.0)]) == "inconclusive"
-    assert thesis_report._feature_beats([entry(1.0, 5.0), entry(4.5, 4.0)]) == "fails"
-    assert thesis_report._feature_beats([None, entry(4.5, 4.0)]) == "not run"

@@ -298,12 +298,19 @@ class Claim:
     statement: str
     comparisons: tuple[Comparison, ...]
     statistics: tuple[Statistic, ...] = ACCURACY_STATISTICS
-    """The first decides the verdict; the others are shown beside it."""
+    """The first ``deciding`` decide the verdict; the others are shown beside it."""
     horizon: int | None = None
     """T the claim is judged on where its paper states one (E-TRPO's T = 10); None: the last k
     every compared run evaluated."""
     mechanism: Mechanism | None = None
     """What must show in training for the claim to be testable (None: nothing beyond the runs)."""
+    deciding: int = 1
+    """How many of the first ``statistics`` decide: the claim holds only if every one of them holds
+    (e.g. the thesis's "converges faster and higher": the area under the curve and the converged value)."""
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.deciding <= len(self.statistics):
+            raise ValueError(f"claim {self.id}: deciding must lie in 1..{len(self.statistics)}, got {self.deciding}")
 
     @property
     def groups(self) -> tuple[Group, ...]:
@@ -579,7 +586,12 @@ def _evaluate_comparison(
     horizon: int | None = None,
     failed: FailedRuns | None = None,
 ) -> ComparisonResult:
-    """The estimate of one comparison (its verdict alone; :func:`_judge_family` adjusts it)."""
+    """The per-seed samples of one comparison from the stored results, judged by
+    :func:`judge_samples` (its verdict alone; :func:`_judge_family` adjusts it).
+
+    ``tables`` is anything with ``runs_of(group, arm)`` (a frame with a ``seed`` column, and ``k``
+    where the statistic uses the horizon) that the statistic's ``per_seed`` reads: the papers'
+    :class:`~benchmarks.results.ResultTables`, or another study's runs in that form."""
     stored = [tables.runs_of(group, arm) for group in comparison.groups]
     seeds = tuple(runs["seed"].nunique() for runs in stored)
     failures = tuple(
@@ -590,46 +602,64 @@ def _evaluate_comparison(
     missing = tuple(
         f"{group.name} ({arm})" for group, runs in zip(comparison.groups, stored, strict=True) if runs.empty
     )
-    not_run = (math.nan,) * len(stored)
     if missing:
-        state = Verdict.FAILED_RUN if failures else Verdict.NOT_RUN
-        return ComparisonResult(
-            comparison, statistic.describe(), primary, None, seeds, not_run, None, state, failures or missing
-        )
-    last_k = int(min(runs["k"].max() for runs in stored))
-    if horizon is not None:
-        last_k = min(last_k, horizon)
+        return not_judged(comparison, statistic.describe(), primary, None, seeds, failures or missing, bool(failures))
+    last_k = 0
+    if statistic.uses_horizon:
+        last_k = int(min(runs["k"].max() for runs in stored))
+        if horizon is not None:
+            last_k = min(last_k, horizon)
     used_horizon = last_k if statistic.uses_horizon else None
     computed = [statistic.per_seed(tables, group, arm, last_k) for group in comparison.groups]
     reasons = tuple(reason for _, reason in computed if reason)
     if reasons:
-        state = Verdict.FAILED_RUN if failures else Verdict.NOT_RUN
-        return ComparisonResult(
-            comparison,
-            statistic.describe(),
-            primary,
-            used_horizon,
-            seeds,
-            not_run,
-            None,
-            state,
-            failures or reasons,
+        return not_judged(
+            comparison, statistic.describe(), primary, used_horizon, seeds, failures or reasons, bool(failures)
         )
-    samples = [values for values, _ in computed]
+    return judge_samples(
+        comparison, statistic.describe(), primary, [values for values, _ in computed], used_horizon, failures
+    )
+
+
+def not_judged(
+    comparison: Comparison,
+    statistic: str,
+    primary: bool,
+    horizon: int | None,
+    seeds: tuple[int, ...],
+    why: tuple[str, ...],
+    failed: bool,
+) -> ComparisonResult:
+    """A comparison without samples: "failed run" if a run it needs failed, else "not run"."""
+    state = Verdict.FAILED_RUN if failed else Verdict.NOT_RUN
+    not_run = (math.nan,) * len(comparison.terms)
+    return ComparisonResult(comparison, statistic, primary, horizon, seeds, not_run, None, state, why)
+
+
+def judge_samples(
+    comparison: Comparison,
+    statistic: str,
+    primary: bool,
+    samples: Sequence[np.ndarray],
+    horizon: int | None = None,
+    failures: tuple[str, ...] = (),
+) -> ComparisonResult:
+    """One comparison from its per-seed samples (one array per term): the Welch estimate, its p at
+    the boundary, P(improvement) and the unadjusted verdict. Pure: arrays in, result out."""
     weights = [weight for _, weight in comparison.terms]
     estimate = contrast(samples, weights, comparison.reference)
     p = stats.p_value(estimate, stats.boundary(comparison.direction, comparison.margin))
     return ComparisonResult(
         comparison=comparison,
-        statistic=statistic.describe(),
+        statistic=statistic,
         primary=primary,
-        horizon=used_horizon,
+        horizon=horizon,
         seeds=tuple(len(values) for values in samples),
-        means=tuple(float(values.mean()) for values in samples),
+        means=tuple(float(np.mean(values)) for values in samples),
         estimate=estimate,
         verdict=Verdict.FAILED_RUN if failures else stats.verdict(comparison.direction, estimate, comparison.margin),
         missing=failures,
-        stds=tuple(float(values.std(ddof=1)) if values.size > 1 else math.nan for values in samples),
+        stds=tuple(float(np.std(values, ddof=1)) if len(values) > 1 else math.nan for values in samples),
         p_value=p,
         probability=stats.probability_of_improvement(samples, weights, comparison.reference, comparison.direction),
     )
@@ -699,18 +729,21 @@ def evaluate_claims(
             by_statistic = [
                 _judge_family(
                     [
-                        _evaluate_comparison(tables, comparison, statistic, index == 0, arm, claim.horizon, failed)
+                        _evaluate_comparison(
+                            tables, comparison, statistic, index < claim.deciding, arm, claim.horizon, failed
+                        )
                         for comparison in claim.comparisons
                     ]
                 )
                 for index, statistic in enumerate(claim.statistics)
             ]
             comparisons = tuple(family[i] for i in range(len(claim.comparisons)) for family in by_statistic)
-            verdict = combine([result.verdict for result in by_statistic[0]])
+            deciding = [result for family in by_statistic[: claim.deciding] for result in family]
+            verdict = combine([result.verdict for result in deciding])
             note = ""
             if verdict is Verdict.FAILED_RUN:
                 note = "; ".join(
-                    dict.fromkeys(m for r in by_statistic[0] if r.verdict is Verdict.FAILED_RUN for m in r.missing)
+                    dict.fromkeys(m for r in deciding if r.verdict is Verdict.FAILED_RUN for m in r.missing)
                 )
             elif (
                 verdict in (Verdict.FAILS, Verdict.INCONCLUSIVE)

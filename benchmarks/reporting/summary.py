@@ -93,7 +93,7 @@ HEADLINE = Study(
     needs_every_entry=False,
 )
 """The headline figure: the leaderboard's entries (every method and baseline) against k."""
-PAPER_OF_FIGURE = {"TD3-VTM": "TD3-VTM", "PPO-DE": "PPO-DE", "E-TRPO": "E-TRPO"}
+PAPER_OF_FIGURE = {"TD3-VTM": "TD3-VTM", "PPO-DE": "PPO-DE", "E-TRPO": "E-TRPO", "Thesis": "thesis (Reacher)"}
 """A claim's paper, from the first word of its figure ("PPO-DE Fig. 9")."""
 VERDICT_ORDER = (
     Verdict.HOLDS,

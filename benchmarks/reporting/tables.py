@@ -277,8 +277,9 @@ def verdict_rules_text() -> list[str]:
         "A claim made of several comparisons fails if any fails; reads failed run if a run it needs failed (the "
         "error is listed under Failed runs); is not run if any comparison lacks its runs; holds if all hold; is "
         "inconclusive otherwise. Only the first statistic listed (for accuracy claims, the mean accuracy over "
-        "k = 1..T) decides; the accuracy at k = T is shown beside it. T is the claim's paper's own horizon where it "
-        "states one (E-TRPO: T = 10), else the last k every compared run evaluated.",
+        "k = 1..T) decides (a claim may name several deciding statistics, e.g. the thesis's C7: then every one must "
+        "hold); the accuracy at k = T is shown beside it (the column decides says which). T is the claim's paper's "
+        "own horizon where it states one (E-TRPO: T = 10), else the last k every compared run evaluated.",
         "Budget: every claim shows the fraction of its paper's training budget its runs had (the smallest over its "
         "trained configurations). A claim whose mechanism did not show in training reads budget too small instead "
         "of fails or inconclusive when that fraction is under 1 (the rule is stated beside it: e.g. PPO-DE's "

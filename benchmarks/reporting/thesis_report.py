@@ -1,26 +1,38 @@
 """The thesis study's report, from its stored runs alone: Tables 6.1-6.4 beside the thesis's
 numbers, Figures 6.1-6.4 (mean and a band of two standard deviations over seeds), the detector's
-counts, the claims C1-C7 and C11 with a verdict each, wall times, and what was not run.
+counts, the claims C1-C7 and C11 with a verdict each, wall times, what was not run, and the
+validation against Stable-Baselines3 where its summary is stored.
 
 Reads the JSON runs :mod:`benchmarks.thesis` writes; imports nothing that trains (the study's
-definition is :mod:`benchmarks.thesis_study`). Verdict rules
-(one per claim, stated beside it in the report): ``holds`` / ``fails`` when the comparison the
-claim names comes out one way or the other, ``inconclusive`` with a single seed or when the
-difference lies within the seeds' spread, ``not run`` when a cell it needs was not trained.
+definition is :mod:`benchmarks.thesis_study`). The claims are
+:mod:`benchmarks.reporting.thesis_claims`, judged by the papers' claims machinery
+(:mod:`benchmarks.reporting.claims`: Welch t-intervals, Holm within a claim, "not run" and
+"failed run") and shown with the same tables as the main report's claims.
 """
 
 from __future__ import annotations
 
-import itertools
 import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
+from benchmarks.reporting import tables, thesis_claims
+from benchmarks.reporting.claims import ClaimResult
+from benchmarks.reporting.thesis_claims import converged
 from benchmarks.thesis_study import BINS, INTERPRETATIONS, NOT_RUNNABLE, OBSERVATIONS, TABLES, THESIS_NUMBERS
 
 EPISODE = 128
+FAILED_SUBFOLDER = "failed"
+"""Where the runner stores a failed run's one-line error and traceback (``<cell>-seed<N>.json``)."""
+VALIDATION_FOLDER = "validation"
+"""The validation's results folder beside the thesis's (``results/validation``)."""
+FRANKA_NOT_RUN = (
+    "FrankaReacher (Tables 6.5-6.7): the thesis's 7-DOF Panda model was never published; no package on the "
+    "registry that was checked ships a Panda MJCF (see the README's Gymnasium tasks section)."
+)
 
 
 def load_runs(folder: Path) -> dict[str, list[dict[str, Any]]]:
@@ -31,18 +43,65 @@ def load_runs(folder: Path) -> dict[str, list[dict[str, Any]]]:
     return runs
 
 
+def load_failures(folder: Path) -> dict[tuple[str, int], str]:
+    """(cell, seed) -> the one-line error of each failed run that has not succeeded since."""
+    failed = {}
+    for path in sorted((folder / FAILED_SUBFOLDER).glob("*-seed*.json")):
+        row = json.loads(path.read_text())
+        if not (folder / path.name).exists():
+            failed[(row["cell"], int(row["seed"]))] = row["error"]
+    return failed
+
+
+THESIS_FOLDER = "thesis"
+"""The thesis study's results folder inside a results folder (``results/thesis/<profile>``)."""
+PROFILE_ORDER = ("paper", "quick", "smoke")
+
+
+def find_runs(results_folder: Path, profile: str) -> Path | None:
+    """The thesis runs folder to report beside a main report of ``profile``: that profile's if it
+    holds runs, else the largest profile stored; None if no thesis run is stored."""
+    root = Path(results_folder) / THESIS_FOLDER
+    ordered = [profile, *(p for p in PROFILE_ORDER if p != profile)]
+    for name in ordered:
+        if any((root / name).glob("*-seed*.json")):
+            return root / name
+    return None
+
+
+def claim_results(folder: Path) -> list[ClaimResult]:
+    """The thesis's claims judged on the runs stored in ``folder`` (a profile's runs folder)."""
+    return thesis_claims.evaluate(load_runs(folder), load_failures(folder))
+
+
+def validation_table(folder: Path, profile: str) -> tables.Table | None:
+    """The validation's summary of ``profile`` (``summary-PROFILE.json`` in ``folder``) as a table;
+    None if it is not stored."""
+    path = folder / f"summary-{profile}.json"
+    if not path.exists():
+        return None
+    rows = []
+    for line in json.loads(path.read_text()):
+        row: dict[str, str] = {"case": line["case"]}
+        for side, name in (("ours", "ours"), ("sb3", "SB3")):
+            s = line.get(side)
+            row[f"{name}: mean [95% CI]"] = f"{s['mean']:.1f} [{s['ci'][0]:.1f}, {s['ci'][1]:.1f}]" if s else "not run"
+            row[f"{name} seeds"] = str(s["seeds"]) if s else "0"
+            row[f"{name} wall s"] = f"{s['wall_s']:.0f}" if s else tables.MISSING
+        row["verdict"] = line.get("verdict", "not run")
+        rows.append(row)
+    columns = list(rows[0]) if rows else ["case"]
+    return tables.Table(
+        f"validation_{profile}",
+        f"Validation against Stable-Baselines3 ({profile} profile): final return of the trained policy, ours "
+        "against SB3 at the same budget, networks and seeds; ok = our mean within SB3's 95% t-interval or above",
+        pd.DataFrame(rows, columns=columns),
+    )
+
+
 def cell_name(table: str, observation: str, bins: int) -> str:
     algo = TABLES[table][0]
     return f"{algo}-{observation}-" + (f"N{bins}" if bins else "continuous")
-
-
-def converged(row: dict[str, Any], k: int) -> tuple[float, int]:
-    """Mean of the last K episode returns; the last quarter if the run has fewer than 4K."""
-    returns = np.asarray(row["episode_returns"])
-    if returns.size == 0:
-        return float("nan"), 0
-    used = k if returns.size >= 4 * k else max(1, returns.size // 4)
-    return float(returns[-used:].mean()), used
 
 
 def auc(row: dict[str, Any]) -> float:
@@ -67,7 +126,7 @@ def cell_summary(runs: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, A
                 rows = runs.get(name, [])
                 if not rows:
                     continue
-                values = [converged(r, k) for r in rows]
+                values = [converged(np.asarray(r["episode_returns"], dtype=np.float64), k) for r in rows]
                 mean, std, n = stats([v for v, _ in values])
                 auc_mean, auc_std, _ = stats([auc(r) for r in rows])
                 out[name] = {
@@ -157,146 +216,11 @@ def figure(table: str, runs: dict[str, list[dict[str, Any]]], path: Path) -> boo
     return drawn
 
 
-def _get(summary, table, observation, bins=0):
-    return summary.get(cell_name(table, observation, bins))
+def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) -> Path:
+    """Write report.md, summary.json and the figures into ``report_dir``; return the report's path.
 
-
-def _order(values: list[dict[str, Any] | None], key: str) -> str:
-    """'holds' if the entries' ``key`` strictly decreases, 'fails' if not; 'inconclusive' if all gaps
-    lie within the larger seed std; None entries: 'not run'."""
-    if any(v is None for v in values):
-        return "not run"
-    if min(v["seeds"] for v in values) < 2:
-        return "inconclusive"
-    means = [v[key] for v in values]
-    spread = max(v[f"{key}_std"] if f"{key}_std" in v else v["converged_std"] for v in values)
-    if all(a > b for a, b in itertools.pairwise(means)):
-        return "holds"
-    if all(abs(a - b) <= spread for a, b in itertools.pairwise(means)):
-        return "inconclusive"
-    return "fails"
-
-
-def _feature_beats(pair: list[dict[str, Any] | None]) -> str:
-    """C7's rule: feature above detection in both AUC and converged value ('holds'), below in
-    either by more than the larger seed std ('fails'), otherwise 'inconclusive'."""
-    if None in pair:
-        return "not run"
-    feature, detection = pair
-    if min(feature["seeds"], detection["seeds"]) < 2:
-        return "inconclusive"
-    gaps = []
-    for key in ("auc", "converged"):
-        spread = max(feature[f"{key}_std"], detection[f"{key}_std"])
-        gaps.append((feature[key] - detection[key], spread))
-    if all(gap > 0 for gap, _ in gaps):
-        return "holds"
-    if any(gap < -spread for gap, spread in gaps):
-        return "fails"
-    return "inconclusive"
-
-
-def claims(summary: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, Any]]]) -> list[dict[str, str]]:
-    out = []
-
-    def add(name: str, text: str, rule: str, verdict: str, evidence: str) -> None:
-        out.append({"claim": name, "text": text, "rule": rule, "verdict": verdict, "evidence": evidence})
-
-    dqn = [_get(summary, "6.1", "feature", b) for b in BINS]
-    add(
-        "C1",
-        "For DQN, a finer discretisation learns more slowly (N=5 fastest).",
-        "AUC of the feature runs decreases from N=5 to 7 to 11",
-        _order(dqn, "auc"),
-        ", ".join(f"N={b}: {v['auc']:.1f}" for b, v in zip(BINS, dqn, strict=True) if v) or "-",
-    )
-    pix = _get(summary, "6.1", "pixels", 5)
-    add(
-        "C2",
-        "DQN on raw pixels is more sample-efficient than on either feature vector.",
-        "AUC of pixels above feature and detection (N=5)",
-        "not run" if pix is None else _order([pix, _get(summary, "6.1", "feature", 5)], "auc"),
-        NOT_RUNNABLE[("dqn", "pixels")] if pix is None else f"pixels {pix['auc']:.1f}",
-    )
-    # C3: the wall-time ratio of pixel to feature runs of the same algorithm (PPO: DQN pixels not run).
-    ratios = []
-    for table in ("6.3", "6.4"):
-        for bins in BINS if table == "6.3" else (0,):
-            p, f = _get(summary, table, "pixels", bins), _get(summary, table, "feature", bins)
-            if p and f:
-                ratios.append(f["steps_per_s"] / p["steps_per_s"])
-    ratio = float(np.mean(ratios)) if ratios else float("nan")
-    frame = next((r[0].get("frame_size") for n, r in runs.items() if "pixels" in n and r), None)
-    add(
-        "C3",
-        "Pixel runs take about 18x the wall time of feature runs.",
-        "mean ratio of steps/s, feature over pixels (PPO cells; DQN pixels not run): holds within 9x-36x",
-        "not run" if not ratios else ("holds" if 9 <= ratio <= 36 else "fails"),
-        f"{ratio:.1f}x over {len(ratios)} cell pair(s), frames of {frame}x{frame}" if ratios else "-",
-    )
-    ddpg = [_get(summary, "6.2", o) for o in OBSERVATIONS]
-    add(
-        "C5",
-        "For DDPG, sample efficiency ranks feature > detection > pixels.",
-        "AUC decreases feature, detection, pixels (feature > detection alone while pixels cannot run)",
-        _order(ddpg if ddpg[2] else ddpg[:2], "auc"),
-        ", ".join(f"{o}: {v['auc']:.1f}" for o, v in zip(OBSERVATIONS, ddpg, strict=True) if v)
-        + ("" if ddpg[2] else f"; pixels: {NOT_RUNNABLE[('ddpg', 'pixels')]}"),
-    )
-    ppo_d = [_get(summary, "6.3", "feature", b) for b in BINS]
-    if any(v is None for v in ppo_d):
-        c6 = "not run"
-    elif min(v["seeds"] for v in ppo_d) < 2:
-        c6 = "inconclusive"
-    else:
-        values = [v["converged"] for v in ppo_d]
-        spread = max(v["converged_std"] for v in ppo_d)
-        c6 = "holds" if max(values) - min(values) <= 2 * spread else "fails"
-    add(
-        "C6",
-        "For discrete PPO, N has no clear effect.",
-        "the converged values over N differ by at most twice the largest seed std",
-        c6,
-        ", ".join(f"N={b}: {v['converged']:.1f}" for b, v in zip(BINS, ppo_d, strict=True) if v) or "-",
-    )
-    ppo_c = [_get(summary, "6.4", o) for o in ("feature", "detection")]
-    add(
-        "C7",
-        "Continuous PPO: feature converges faster and higher than detection; pixels fail.",
-        "feature above detection in AUC and converged value; fails if below by more than the seed std",
-        _feature_beats(ppo_c),
-        " vs ".join(f"{v['auc']:.1f}/{v['converged']:.1f}" for v in ppo_c if v) or "-",
-    )
-    best, total = 0, 0
-    for table, (_, kind, _) in TABLES.items():
-        for bins in BINS if kind == "discrete" else (0,):
-            entries = {o: _get(summary, table, o, bins) for o in OBSERVATIONS}
-            entries = {o: v for o, v in entries.items() if v}
-            if "feature" in entries and len(entries) > 1:
-                # Best, or within the larger seed std of the best (a tie under this many seeds).
-                top = max(v["converged"] for v in entries.values())
-                spread = max(v["converged_std"] for v in entries.values())
-                total += 1
-                best += entries["feature"]["converged"] >= top - spread
-    finer = [
-        (_get(summary, t, "feature", 5), _get(summary, t, "feature", 11)) for t in ("6.1", "6.3")
-    ]
-    finer = [(a, b) for a, b in finer if a and b]
-    c11_ok = total > 0 and best > total / 2 and finer and all(a["converged"] > b["converged"] for a, b in finer)
-    add(
-        "C11",
-        "The feature vector gives the best policy; a finer N gives a worse one.",
-        "feature best (or within the larger seed std of the best) in most comparable rows, and N=5 above "
-        "N=11 (feature) for DQN and discrete PPO",
-        "not run" if total == 0 or not finer else ("holds" if c11_ok else "fails"),
-        f"feature best in {best} of {total}; N=5 vs N=11: "
-        + ", ".join(f"{a['converged']:.1f} vs {b['converged']:.1f}" for a, b in finer),
-    )
-    return out
-
-
-def build(runs_dir: Path, report_dir: Path) -> Path:
-    """Write report.md, summary.json and the figures into ``report_dir``; return the report's path."""
+    ``validation_dir``: the validation's results folder (default: ``validation`` beside the thesis's
+    results folder); its summary of the same profile is shown when stored."""
     report_dir.mkdir(parents=True, exist_ok=True)
     runs = load_runs(runs_dir)
     summary = cell_summary(runs)
@@ -315,20 +239,36 @@ def build(runs_dir: Path, report_dir: Path) -> Path:
         fig_path = report_dir / f"figure-{table}.png"
         if figure(table, runs, fig_path):
             lines.append(f"![Table {table}'s learning curves]({fig_path.name})\n")
-    lines += ["## Claims", "", "| claim | verdict | rule | evidence |", "|---|---|---|---|"]
-    found = claims(summary, runs)
-    for c in found:
-        lines.append(f"| {c['claim']}: {c['text']} | {c['verdict']} | {c['rule']} | {c['evidence']} |")
-    lines += ["", "## Cost", "", "| cell | seeds | steps | wall s | steps/s |", "|---|---|---|---|---|"]
+    found = thesis_claims.evaluate(runs, load_failures(runs_dir))
+    lines += ["## Claims", "", "Verdict rules (the same as the papers' claims):", ""]
+    lines += [f"- {rule}" for rule in tables.verdict_rules_text()]
+    lines += [f"- {name}: {rule}." for name, rule in thesis_claims.CLAIM_RULES.items()]
+    lines += ["", tables.claims_summary(found).markdown(), tables.claims_details(found).markdown()]
+    failures = load_failures(runs_dir)
+    if failures:
+        lines += ["## Failed runs", ""]
+        lines += [f"- {cell} seed {seed}: {error}" for (cell, seed), error in failures.items()]
+        lines.append("")
+    lines += ["## Cost", "", "| cell | seeds | steps | wall s | steps/s |", "|---|---|---|---|---|"]
     for name, entry in summary.items():
         lines.append(
             f"| {name} | {entry['seeds']} | {entry['steps']} | {entry['wall_s']:.1f} | {entry['steps_per_s']:.0f} |"
         )
+    validation_dir = runs_dir.parent.parent / VALIDATION_FOLDER if validation_dir is None else validation_dir
+    validation = validation_table(validation_dir, runs_dir.name)
+    lines += ["", "## Validation against Stable-Baselines3", ""]
+    if validation is None:
+        lines.append(
+            f"Not run for profile {runs_dir.name}: python -m benchmarks.ablation validation --profile {runs_dir.name}"
+        )
+    else:
+        lines += [validation.caption + ".", "", validation.markdown()]
     lines += ["", "## Not run", ""]
     lines += [f"- {algo} on {obs}: {why}" for (algo, obs), why in NOT_RUNNABLE.items()]
-    lines += ["- FrankaReacher (Tables 6.5-6.7): the thesis's Panda model was never published."]
+    lines += [f"- {FRANKA_NOT_RUN}"]
     lines += ["", "## Interpretations", ""] + [f"- **{k}**: {v}" for k, v in INTERPRETATIONS.items()]
     path = report_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
-    (report_dir / "summary.json").write_text(json.dumps({"cells": summary, "claims": found}, indent=1))
+    (report_dir / "summary.json").write_text(json.dumps({"cells": summary}, indent=1))
+    (report_dir / "claims.csv").write_text(tables.claims_details(found).csv())
     return path
