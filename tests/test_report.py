@@ -172,12 +172,34 @@ def stored(tmp_path_factory):
         )
     )
     write_failures(results_folder, dataset.hash)
+    write_thesis_and_validation(results_folder)
     out = tmp_path_factory.mktemp("report")
     build_report(results_folder, out)
     return results_folder, out
 
 
 FAILED_ERROR = "FloatingPointError: critic loss is NaN at step 412"
+
+
+def write_thesis_and_validation(results_folder: Path) -> None:
+    """Thesis runs of continuous PPO (feature learns, detection less) and a validation summary, as
+    the thesis and validation studies store them."""
+    folder = results_folder / "thesis" / "smoke"
+    folder.mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    for observation, slope in (("feature", 100.0), ("detection", 20.0)):
+        for seed in (1, 2, 4):
+            returns = -300 + np.linspace(0, slope, 40) + rng.normal(0, 3, 40)
+            row = {
+                "cell": f"ppo-{observation}-continuous", "table": "6.4", "observation": observation, "bins": 0,
+                "seed": seed, "steps": 5120, "wall_s": 10.0, "steps_per_s": 512.0, "frame_size": None,
+                "episode_steps": [128 * (i + 1) for i in range(40)], "episode_returns": [float(x) for x in returns],
+            }  # fmt: skip
+            (folder / f"{row['cell']}-seed{seed}.json").write_text(json.dumps(row))
+    (results_folder / "validation").mkdir()
+    side = {"seeds": 5, "mean": -160.0, "ci": [-180.0, -140.0], "wall_s": 30.0}
+    summary = [{"case": "pendulum-td3", "ours": side, "sb3": side, "verdict": "ok"}]
+    (results_folder / "validation" / "summary-quick.json").write_text(json.dumps(summary))
 
 
 def write_failures(results_folder: Path, dataset_hash: str) -> None:
@@ -444,3 +466,16 @@ def test_the_report_opens_with_its_summary(stored):
     best = np.mean([evaluation(0.62, 0.04, s).query("k == @HORIZON")["accuracy"].iloc[0] for s in range(3)])
     assert f"TD3-VTM with {best:.3f}" in summary and f"oracle's {oracle:.3f}" in summary
     assert "95% CI" in summary and "Claims (per claim and arm)" in summary
+
+
+def test_thesis_claims_and_the_sb3_validation_join_the_main_report(stored):
+    _, out = stored
+    summary = read_csv(out, "claims_summary").set_index(["claim", "arm"])
+    assert summary.loc[("C7", "reacher"), "verdict"] == "holds"  # feature learns faster and higher
+    assert summary.loc[("C1", "reacher"), "verdict"] == "not run"
+    counts = read_csv(out, "verdict_counts").set_index("paper")
+    assert counts.loc["thesis (Reacher)", "holds"] >= 1
+    report = (out / "report.md").read_text()
+    section = report.split("## Gymnasium tasks", 1)[1].split("\n## ", 1)[0]
+    assert "profile smoke" in section and "pendulum-td3" in section and "| ok |" in section
+    assert (out / "tables" / "validation_quick.csv").exists()
