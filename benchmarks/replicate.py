@@ -14,6 +14,12 @@ is reported and redone. Runs go longest first, on a local process pool (one torc
 worker) or on Ray. Afterwards RESULTS/all_runs.{parquet,csv} and RESULTS/all_curves.{parquet,csv}
 hold every run as tidy tables, and the report is built into --report-dir.
 
+A full replicate (no --only, no --method) then runs the Gymnasium studies at the same profile, one
+run after another: the thesis study on Reacher (thesis-reacher, results in RESULTS/thesis, its
+report in REPORT_DIR/thesis) and the validation against Stable-Baselines3 (every case, seeds 0-4,
+RESULTS/validation); they resume the same way, their estimated cost is printed with the grid's,
+and the main report shows their claims and table. --no-gymnasium leaves them out.
+
 --set METHOD.FIELD=VALUE changes a method's config field (values are JSON literals),
 --set data.FIELD=VALUE a field of the data set's build config and --set eval.FIELD=VALUE a field
 of the evaluation protocol for every run (e.g. eval.boundary='"wrap"', the original code's rule,
@@ -44,7 +50,7 @@ from aorbench.config import parse_overrides
 from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, ConfigError, DataError, cli_entry
 from aorbench.nn import set_threads
-from benchmarks import catalog
+from benchmarks import catalog, gymnasium_studies
 from benchmarks.profiles import PROFILES, Profile, get_profile
 from benchmarks.results import (
     DEFAULT_RESULTS,
@@ -587,12 +593,23 @@ def build_outputs(args: argparse.Namespace, runs_root: Path, profile: str) -> No
     print(f"report in {args.report_dir}", file=sys.stderr)
 
 
-def run_cli(args: argparse.Namespace, studies: Sequence[Study], strict: bool) -> int:
+def gymnasium_plan(args: argparse.Namespace, full: bool) -> gymnasium_studies.GymPlan | None:
+    """The Gymnasium studies (thesis-reacher, validation) a full replicate (no --only, no --method)
+    runs after the grid at its profile; None when left out (--no-gymnasium, or a partial grid)."""
+    if not full or args.no_gymnasium:
+        return None
+    return gymnasium_studies.plan(args.profile, Path(args.results))
+
+
+def run_cli(args: argparse.Namespace, studies: Sequence[Study], strict: bool, full: bool = False) -> int:
     logging.basicConfig(format="warning: %(message)s", level=logging.WARNING)
     set_threads(1)
     grid_plan, dataset = plan(args, studies, strict)
+    gym_plan = gymnasium_plan(args, full)
     if args.dry_run:
         dry_run(grid_plan, dataset, args)
+        for line in gym_plan.lines() if gym_plan else []:
+            print(f"after the grid, {line}")
         return 0
     path = estimate_path(Path(args.results), grid_plan.dataset.name, grid_plan.dataset.hash, grid_plan.profile.name)
     estimates = estimated_runs(path)
@@ -605,7 +622,10 @@ def run_cli(args: argparse.Namespace, studies: Sequence[Study], strict: bool) ->
         wall_s = makespan([estimates[name] for name in to_do_names], args.workers or default_workers())
     if grid_plan.to_do:
         print(announce(grid_plan, wall_s, args.workers or default_workers()), file=sys.stderr)
+    for line in gym_plan.lines() if gym_plan and gym_plan.to_do else []:
+        print(f"after the grid, {line}", file=sys.stderr)
     failures = run_plan(grid_plan, dataset, args, estimates)
+    gym_status = gymnasium_studies.run(gym_plan, Path(args.results), Path(args.report_dir)) if gym_plan else 0
     build_outputs(args, grid_plan.runs_root, grid_plan.profile.name)
     if failures:
         print(
@@ -614,7 +634,7 @@ def run_cli(args: argparse.Namespace, studies: Sequence[Study], strict: bool) ->
             file=sys.stderr,
         )
         return 1
-    return 0
+    return gym_status
 
 
 def make_parser() -> OneLineParser:
@@ -628,6 +648,11 @@ def make_parser() -> OneLineParser:
         help=f"run only these studies ({', '.join(STUDIES)}); default: all available",
     )
     add_grid_arguments(parser)
+    parser.add_argument(
+        "--no-gymnasium",
+        action="store_true",
+        help="leave out the Gymnasium studies (thesis-reacher, validation) a full replicate runs after the grid",
+    )
     return parser
 
 
@@ -638,7 +663,7 @@ def main(argv: list[str] | None = None) -> int:
         return run_cli(args, [get_study(name) for name in args.only], strict=True)
     if args.method:
         return run_cli(args, [], strict=True)
-    return run_cli(args, list(STUDIES.values()), strict=False)
+    return run_cli(args, list(STUDIES.values()), strict=False, full=True)
 
 
 if __name__ == "__main__":

@@ -98,7 +98,8 @@ PENDULUM_PPO = {
     "max_grad_norm": 0.5,
 }
 
-#: DQN on Pendulum's torque discretised into 5 values: Adam, Huber loss, hard target copies.
+#: DQN on Pendulum's torque discretised into 5 values (on Reacher: 5 per joint, 25 joint actions as one
+#: product space, gymnasium's DiscretizeAction): Adam, Huber loss, hard target copies.
 PENDULUM_DQN = {
     "hidden": (64, 64),
     "lr": 1e-3,
@@ -126,8 +127,15 @@ CASES: dict[str, Case] = {
             PENDULUM_DQN,
             discrete_bins=5,
         ),
+        Case("reacher-td3", "Reacher-v5", "td3", {"smoke": 400, "quick": 30_000, "paper": 100_000}, OFF_POLICY),
+        Case("reacher-ddpg", "Reacher-v5", "ddpg", {"smoke": 400, "quick": 30_000, "paper": 100_000}, OFF_POLICY),
         Case(
-            "reacher-td3", "Reacher-v5", "td3", {"smoke": 400, "quick": 30_000, "paper": 100_000}, OFF_POLICY
+            "reacher-dqn",
+            "Reacher-v5",
+            "dqn",
+            {"smoke": 400, "quick": 30_000, "paper": 100_000},
+            PENDULUM_DQN,
+            discrete_bins=5,
         ),
         Case(
             "reacher-ppo",

@@ -73,3 +73,21 @@ def test_bad_study_input_is_one_line(tmp_path, capsys):
         errors[2],
     ]
     assert errors[2].startswith("error: unknown validation case 'nope'")
+
+
+def test_validation_smoke_on_reacher_v5_for_every_algorithm(tmp_path):
+    """TD3, DDPG, PPO and the discretised DQN on Reacher-v5 (Gymnasium defaults), both sides."""
+    cases = ["reacher-td3", "reacher-ddpg", "reacher-ppo", "reacher-dqn"]
+    assert (
+        validation.main(["--profile", "smoke", "--cases", ",".join(cases), "--seeds", "1", "--out", str(tmp_path)]) == 0
+    )
+    summary = json.loads((tmp_path / "summary-smoke.json").read_text())
+    assert [line["case"] for line in summary] == cases
+    for line in summary:
+        assert (
+            line["verdict"] in ("ok", "worse")
+            and np.isfinite(line["ours"]["mean"])
+            and np.isfinite(line["sb3"]["mean"])
+        )
+    dqn = json.loads((tmp_path / "reacher-dqn-ours-smoke-seed0.json").read_text())
+    assert dqn["steps"] == 400 and len(dqn["curve_returns"]) == 400 // 50  # Reacher-v5's 50-step episodes

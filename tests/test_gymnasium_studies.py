@@ -1,0 +1,49 @@
+"""A full replicate plans the Gymnasium studies (thesis-reacher, validation) after the grid."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks import gymnasium_studies, replicate, validation
+from benchmarks.thesis_study import PROFILES
+
+
+def _args(tmp_path, *extra):
+    return replicate.make_parser().parse_args(["--profile", "smoke", "--results", str(tmp_path), *extra])
+
+
+def test_a_full_replicate_plans_both_studies_and_the_flag_leaves_them_out(tmp_path):
+    plan = replicate.gymnasium_plan(_args(tmp_path), full=True)
+    assert plan.studies() == ["thesis-reacher", "validation"]
+    thesis = [run for run in plan.runs if run.study == "thesis-reacher"]
+    assert {run.name for run in thesis} == set(PROFILES["smoke"].cells)
+    cases = {run.name.split("/")[0] for run in plan.runs if run.study == "validation"}
+    assert cases == set(validation.CASES) and {"reacher-td3", "reacher-ppo", "reacher-ddpg", "reacher-dqn"} <= cases
+    assert len(plan.to_do) == len(plan.runs) and all(run.seconds is None for run in plan.runs)
+    assert replicate.gymnasium_plan(_args(tmp_path, "--no-gymnasium"), full=True) is None
+    assert replicate.gymnasium_plan(_args(tmp_path), full=False) is None  # --only / --method: a partial grid
+
+
+def test_finished_runs_are_done_and_time_the_rest(tmp_path):
+    smoke = tmp_path / "thesis" / "smoke"
+    smoke.mkdir(parents=True)
+    (smoke / "ppo-feature-N5-seed1.json").write_text(json.dumps({"steps": 640, "wall_s": 3.2}))
+    quick = tmp_path / "thesis" / "quick"
+    quick.mkdir()  # a pixel run timed at 64x64 frames: the smoke profile's 40x40 costs (40/64)^2 as much per step
+    (quick / "ppo-pixels-continuous-seed1.json").write_text(
+        json.dumps({"steps": 1000, "wall_s": 100.0, "frame_size": 64})
+    )
+    plan = gymnasium_studies.plan("smoke", tmp_path)
+    by_name = {run.name: run for run in plan.runs if run.study == "thesis-reacher"}
+    assert by_name["ppo-feature-N5"].done and not by_name["ppo-pixels-continuous"].done
+    steps = by_name["ppo-pixels-continuous"].steps
+    assert by_name["ppo-pixels-continuous"].seconds == pytest.approx(0.1 * (40 / 64) ** 2 * steps)
+    line = plan.lines()[0]
+    assert line.startswith("thesis-reacher: 1 done, 5 to do (est. ") and "never timed here" in line
+
+
+def test_an_unknown_profile_is_one_line():
+    with pytest.raises(Exception, match="no profile 'huge'"):
+        gymnasium_studies.plan("huge", None)
