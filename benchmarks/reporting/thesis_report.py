@@ -31,9 +31,9 @@ VALIDATION_FOLDER = "validation"
 """The validation's results folder beside the thesis's (``results/validation``)."""
 FRANKA_NOT_RUN = (
     "FrankaReacher (Tables 6.5-6.7): the thesis's 7-DOF Panda model was never published, so its cells are not "
-    "run. A labelled reconstruction from the Panda MJCF that gymnasium-robotics ships (its Franka Kitchen assets; "
-    "mujoco-menagerie and robot-descriptions were the other registry packages considered) is "
-    "aorbench.franka_reacher with the thesis's Alg. 5 reward; its numbers would not be the thesis's environment's."
+    "run. A labelled reconstruction from the Panda MJCF that gymnasium-robotics 1.4.2 ships (its Franka Kitchen "
+    "assets) is aorbench.franka_reacher, with the thesis's Alg. 5 reward; the study does not train it, and its "
+    "numbers would not be those of the thesis's environment."
 )
 
 
