@@ -63,9 +63,10 @@ INTERPRETATIONS: dict[str, str] = {
     ),
     "sample_efficiency": (
         "Undefined in the thesis. Used here: the area under the learning curve (the mean of all training "
-        "episode returns, higher is better) and the environment steps until the running mean of 10 episodes "
-        "first reaches the threshold (the midpoint between the cell's first-10 and best running mean, pooled "
-        "per table)."
+        "episode returns, higher is better), which decides the claims, and the environment steps until the "
+        "running mean of 10 episodes first reaches the threshold (the midpoint between the table's mean first-10 "
+        "running mean and its best running mean, pooled over the table's runs), shown as the share of the budget "
+        "left then (0: never reached)."
     ),
     "budgets": (
         "The thesis's tables say 1e6 steps; its text (pixels 'within 1e5 steps'), its code's scripts (DDPG 1e5, "
