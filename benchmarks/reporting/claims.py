@@ -1,4 +1,5 @@
-"""The claims of the three papers, as data, and their evaluation on stored results.
+"""The claims of the three papers, as data, and their evaluation on stored results (the thesis's
+claims are :mod:`benchmarks.reporting.thesis_claims`, evaluated by the same functions).
 
 A :class:`Claim` is a sentence of one paper (with the figure it rests on) and the comparisons
 that test it. A :class:`Comparison` is a contrast of configuration means of one per-run
@@ -563,7 +564,7 @@ class ClaimResult:
     """The smallest fraction of its paper's training budget any trained configuration of the claim
     had (:func:`budget_fractions`); None if no trained configuration's budget is known."""
     note: str = ""
-    """Why the verdict is "budget too small" or "failed run" (empty otherwise)."""
+    """Why the verdict is "budget too small" or "failed run", and what a claim left out (empty otherwise)."""
 
     @property
     def missing(self) -> tuple[str, ...]:
