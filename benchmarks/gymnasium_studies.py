@@ -1,6 +1,6 @@
 """The Gymnasium studies that ``python -m benchmarks.replicate`` runs after the papers' grid: the
 thesis study on Reacher (:mod:`benchmarks.thesis`) and the validation against Stable-Baselines3
-(:mod:`benchmarks.validation`, every case, both sides, seeds 0-4), at the grid's profile.
+(:mod:`benchmarks.validation`, the profile's cases :data:`~benchmarks.validation.REPLICATE_CASES`, both sides, seeds 0-4), at the grid's profile.
 
 Both store one JSON file per finished run and skip it when it exists, so an interrupted replicate
 resumes them too. :func:`plan` lists every run with whether it is done and its estimated seconds:
@@ -122,7 +122,8 @@ def thesis_runs(profile: str, results: Path) -> list[GymRun]:
 def validation_runs(profile: str, results: Path) -> list[GymRun]:
     root = results / VALIDATION_SUBFOLDER
     out = []
-    for name, case in validation.CASES.items():
+    for name in validation.REPLICATE_CASES[profile]:
+        case = validation.CASES[name]
         steps = case.budgets[profile]
         for side in VALIDATION_SIDES:
             rate = _seconds_per_step(_rows(root, f"{name}-{side}-*-seed*.json"), profile, None)
@@ -152,7 +153,7 @@ def run(gym_plan: GymPlan, results: Path, report_dir: Path) -> int:
                 code = thesis.run_study(gym_plan.profile, results / THESIS_SUBFOLDER, report_dir / THESIS_SUBFOLDER)
             else:
                 code = validation.main_run(
-                    list(validation.CASES),
+                    list(validation.REPLICATE_CASES[gym_plan.profile]),
                     gym_plan.profile,
                     list(VALIDATION_SEEDS),
                     list(VALIDATION_SIDES),

@@ -148,6 +148,17 @@ CASES: dict[str, Case] = {
     )
 }
 PROFILES = ("smoke", "quick", "paper")
+DEFAULT_CASES = ("pendulum-td3", "pendulum-ppo")
+"""The command's default cases: the quick profile's check of TD3 and PPO, the algorithms every AOR
+result of TD3-VTM and PPO-DE rests on."""
+REPLICATE_CASES: dict[str, tuple[str, ...]] = {
+    "smoke": DEFAULT_CASES,
+    "quick": DEFAULT_CASES,
+    "paper": tuple(CASES),
+}
+"""Cases a full ``benchmarks.replicate`` runs per profile. Every case at quick budgets costs hours on
+2 cores (Reacher TD3 ~25 ms per update under load: ~2 h for its 5 seeds x 2 sides), so quick keeps
+the default pair and paper runs them all."""
 
 
 def make_env_fn(case: Case):
@@ -476,7 +487,7 @@ def main_run(cases: list[str], profile: str, seeds: list[int], sides: list[str],
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.validation", description=__doc__.split("\n\n")[0])
     parser.add_argument("--profile", choices=PROFILES, default="quick")
-    parser.add_argument("--cases", default="pendulum-td3,pendulum-ppo", help=f"comma-separated: {', '.join(CASES)}")
+    parser.add_argument("--cases", default=",".join(DEFAULT_CASES), help=f"comma-separated: {', '.join(CASES)}")
     parser.add_argument("--seeds", type=int, default=5, help="seeds 0..n-1")
     parser.add_argument("--sides", default="ours,sb3")
     parser.add_argument("--eval-episodes", type=int, default=10)

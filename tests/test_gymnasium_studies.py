@@ -20,6 +20,9 @@ def test_a_full_replicate_plans_both_studies_and_the_flag_leaves_them_out(tmp_pa
     thesis = [run for run in plan.runs if run.study == "thesis-reacher"]
     assert {run.name for run in thesis} == set(PROFILES["smoke"].cells)
     cases = {run.name.split("/")[0] for run in plan.runs if run.study == "validation"}
+    assert cases == {"pendulum-td3", "pendulum-ppo"}  # smoke and quick: the default pair
+    paper = gymnasium_studies.validation_runs("paper", tmp_path)
+    cases = {run.name.split("/")[0] for run in paper}
     assert cases == set(validation.CASES) and {"reacher-td3", "reacher-ppo", "reacher-ddpg", "reacher-dqn"} <= cases
     assert len(plan.to_do) == len(plan.runs) and all(run.seconds is None for run in plan.runs)
     assert replicate.gymnasium_plan(_args(tmp_path, "--no-gymnasium"), full=True) is None
