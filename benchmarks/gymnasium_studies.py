@@ -1,6 +1,7 @@
 """The Gymnasium studies that ``python -m benchmarks.replicate`` runs after the papers' grid: the
 thesis study on Reacher (:mod:`benchmarks.thesis`) and the validation against Stable-Baselines3
-(:mod:`benchmarks.validation`, the profile's cases :data:`~benchmarks.validation.REPLICATE_CASES`, both sides, seeds 0-4), at the grid's profile.
+(:mod:`benchmarks.validation`, the profile's
+cases :data:`~benchmarks.validation.REPLICATE_CASES`, both sides, seeds 0-4), at the grid's profile.
 
 Both store one JSON file per finished run and skip it when it exists, so an interrupted replicate
 resumes them too. :func:`plan` lists every run with whether it is done and its estimated seconds:
