@@ -49,6 +49,7 @@ from benchmarks.profiles import PROFILES, Profile, get_profile
 from benchmarks.results import (
     DEFAULT_RESULTS,
     RUNS_SUBFOLDER,
+    SCHEDULING_GOAL,
     CorruptRun,
     RunKey,
     append_session,
@@ -58,6 +59,8 @@ from benchmarks.results import (
     load_runs,
     remove_stale_partials,
     run_folders,
+    scheduling_floor,
+    scheduling_ratio,
     stored_config,
     verify_folder,
     write_estimate,
@@ -125,7 +128,18 @@ def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--workers", type=int, help="parallel runs (default: one per CPU; ray: the local instance's CPUs)"
     )
-    parser.add_argument("--address", help="Ray cluster address (with --executor ray); default: a local instance")
+    parser.add_argument(
+        "--address",
+        help="HOST:PORT of a Ray cluster's head (with --executor ray; every CPU of the cluster is a worker); "
+        "default: a local instance",
+    )
+    parser.add_argument(
+        "--nodes",
+        type=int,
+        default=1,
+        help="with --dry-run: also estimate the wall time on a cluster of this many such machines, "
+        "each with --workers workers (default 1)",
+    )
     parser.add_argument(
         "--results",
         type=Path,
@@ -250,6 +264,8 @@ def plan(args: argparse.Namespace, studies: Sequence[Study], strict: bool) -> tu
     extra_runs = parse_method_options(args.method)
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    if args.nodes < 1:
+        raise ConfigError(f"--nodes must be >= 1, got {args.nodes}")
     if args.executor not in ("local", "ray"):
         raise ConfigError(f"unknown executor {args.executor!r} (choose from local, ray)")
     dataset, ref = load_grid_dataset(args, data_options)
@@ -366,39 +382,60 @@ def run_plan(
                 bar.set_postfix_str(f"{finished}/{len(to_do)} runs, last {last}", refresh=False)
             bar.update(weight_of[outcome.key])
         bar.close()
-        _record_session(plan, args, started_utc, time.monotonic() - started, run_seconds, len(failures))
+        session = _record_session(
+            plan, args, started_utc, time.monotonic() - started, run_seconds, len(failures), executor.slots
+        )
+        print(scheduling_line(session), file=sys.stderr)
     return failures
 
 
+def scheduling_line(session: dict[str, Any]) -> str:
+    """The grid's closing line: its wall time against the floor its runs allow (the scheduling check)."""
+    ratio = scheduling_ratio(session)
+    line = f"wall time {_duration(session['wall_s'])} for {_duration(session['compute_s'])} of runs"
+    if ratio is None:
+        return line
+    workers = f"{session['workers']} worker{'s' if session['workers'] != 1 else ''}"
+    return (
+        f"{line} on {workers}: {ratio:.2f} x the floor max(compute / workers, longest run) "
+        f"= {_duration(scheduling_floor(session))} (goal <= {SCHEDULING_GOAL})"
+    )
+
+
 def _record_session(
-    plan: Plan, args: argparse.Namespace, started_utc: str, wall_s: float, run_seconds: dict[str, float], failed: int
-) -> None:
-    """Append the session's cost, with the last dry run's estimate of exactly these runs if it made one."""
+    plan: Plan,
+    args: argparse.Namespace,
+    started_utc: str,
+    wall_s: float,
+    run_seconds: dict[str, float],
+    failed: int,
+    workers: int | None,
+) -> dict[str, Any]:
+    """Append the session's cost, with the last dry run's estimate of exactly these runs if it made one.
+    ``workers``: the runs the executor could run at once (a Ray cluster's CPUs)."""
     results = Path(args.results)
     estimates = estimated_runs(
         estimate_path(results, plan.dataset.name, plan.dataset.hash, plan.profile.name)
     )
-    workers = (args.workers or default_workers()) if args.executor == "local" else args.workers
     estimated = None
     if run_seconds and workers and all(name in estimates for name in run_seconds):
         estimated = makespan([estimates[name] for name in run_seconds], workers)
-    append_session(
-        results,
-        {
-            "started_utc": started_utc,
-            "dataset": plan.dataset.name,
-            "dataset_hash": plan.dataset.hash,
-            "profile": plan.profile.name,
-            "executor": args.executor,
-            "workers": workers,
-            "runs": len(run_seconds),
-            "failed": failed,
-            "wall_s": wall_s,
-            "compute_s": sum(run_seconds.values()),
-            "longest_run_s": max(run_seconds.values(), default=0.0),
-            "estimated_wall_s": estimated,
-        },
-    )
+    session = {
+        "started_utc": started_utc,
+        "dataset": plan.dataset.name,
+        "dataset_hash": plan.dataset.hash,
+        "profile": plan.profile.name,
+        "executor": args.executor,
+        "workers": workers,
+        "runs": len(run_seconds),
+        "failed": failed,
+        "wall_s": wall_s,
+        "compute_s": sum(run_seconds.values()),
+        "longest_run_s": max(run_seconds.values(), default=0.0),
+        "estimated_wall_s": estimated,
+    }
+    append_session(results, session)
+    return session
 
 
 def _write_failure(results: Path, failure: RunFailure) -> None:
@@ -542,7 +579,7 @@ def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> Non
         print(f"corrupt (will be redone): {line}")
     for reason in plan.grid.unavailable.values():
         print(f"unavailable: {reason}")
-    _estimates, rows, wall_s = estimate_runs(plan, dataset, args)
+    estimates, rows, wall_s = estimate_runs(plan, dataset, args)
     width = max([len("method / variant"), *(len(f"{m} / {v}") for m, v in rows)])
     print(f"{'method / variant':<{width}}  done  to do  est. run-s")
     for (method, variant), (done, pending, seconds) in rows.items():
@@ -558,6 +595,20 @@ def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> Non
         f"(smoke runs timed on this machine with each budget field doubled in turn, extrapolated to each run's "
         f"budget and starting views; measured times of finished runs where there are any)"
     )
+    if args.nodes > 1:
+        print(
+            f"estimated wall time on a cluster of {args.nodes} such machines (--executor ray): "
+            f"{_duration(cluster_wall_s(estimates, workers, args.nodes))} on {args.nodes} nodes x {workers} "
+            f"worker{plural}"
+        )
+
+
+def cluster_wall_s(estimates: dict[str, float], workers: int, nodes: int) -> float:
+    """The wall time of ``estimates`` (seconds per run) on ``nodes`` machines of ``workers`` workers:
+    the same longest-first simulation as on one machine, over ``nodes x workers`` slots (a Ray
+    cluster hands each freed CPU the next run in submission order, longest first; the nodes are
+    taken to be as fast as this machine)."""
+    return makespan(list(estimates.values()), workers * nodes)
 
 
 def _measured_seconds(runs_root: Path) -> dict[tuple[str, str, str], float]:

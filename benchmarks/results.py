@@ -52,7 +52,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Protocol
@@ -506,6 +506,27 @@ def append_session(results: Path, record: dict[str, Any]) -> None:
         handle.write(line)
         handle.flush()
         os.fsync(handle.fileno())
+
+
+SCHEDULING_GOAL = 1.1
+"""A grid session's wall time should stay within this factor of its floor (:func:`scheduling_ratio`)."""
+
+
+def scheduling_floor(session: Mapping[str, Any]) -> float | None:
+    """The least wall time a session's runs allow: max(compute_s / workers, longest_run_s), the
+    runs' own seconds spread evenly over the workers, or the longest run where it is longer; None
+    without a worker count."""
+    workers = session.get("workers")
+    if not workers or pd.isna(workers) or workers <= 0:
+        return None
+    return max(float(session["compute_s"]) / float(workers), float(session["longest_run_s"]))
+
+
+def scheduling_ratio(session: Mapping[str, Any]) -> float | None:
+    """A finished session's wall time over its :func:`scheduling_floor` (1.0 is perfect; idle
+    workers, a serial tail and the executor's own overhead push it up); None without a floor."""
+    floor = scheduling_floor(session)
+    return float(session["wall_s"]) / floor if floor else None
 
 
 def load_sessions(results: Path) -> pd.DataFrame:

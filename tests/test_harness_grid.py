@@ -1,16 +1,23 @@
-"""The harness end to end: smoke replicate, kill -9 and resume, corrupted runs, Ray."""
+"""The harness end to end: smoke replicate, kill -9 and resume, corrupted runs, Ray (a local
+instance, and a cluster of two nodes started as separate processes)."""
 
 from __future__ import annotations
 
 import contextlib
 import importlib.util
+import json
 import os
 import random
+import secrets
 import shutil
 import signal
+import socket
 import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -65,6 +72,30 @@ def _run_files(results_dir: Path) -> dict[str, dict[str, bytes]]:
         }
         for folder in results.run_folders(runs)
     }
+
+
+VARYING_PROVENANCE = (("wall_time_s",), ("finished_utc",), ("machine", "ray_node_id"))
+"""Provenance fields that differ between two runs of the same key: when and how long it ran, and on
+Ray the node it ran on. Everything else (code, packages, data set, host, threads) must agree."""
+
+
+def _provenance(results_dir: Path) -> dict[str, dict]:
+    """Every run's provenance without :data:`VARYING_PROVENANCE`."""
+    stored = {}
+    for folder in results.run_folders(results_dir / results.RUNS_SUBFOLDER):
+        provenance = json.loads((folder / results.PROVENANCE_FILE).read_text())
+        for *parents, name in VARYING_PROVENANCE:
+            section = provenance
+            for parent in parents:
+                section = section.get(parent, {})
+            section.pop(name, None)
+        stored[folder.name] = provenance
+    return stored
+
+
+def _ray_nodes(results_dir: Path) -> set[str]:
+    runs = results.run_folders(results_dir / results.RUNS_SUBFOLDER)
+    return {json.loads((run / results.PROVENANCE_FILE).read_text())["machine"]["ray_node_id"] for run in runs}
 
 
 def _children(pid: int) -> list[int]:
@@ -181,6 +212,132 @@ def test_ray_executor_on_a_local_instance_gives_the_local_results(tmp_path, refe
     folder = tmp_path / "results"
     assert replicate.main(_args(folder, *SMALL_GRID, "--executor", "ray", "--workers", "2")) == 0
     assert _run_files(folder) == _run_files(reference)
+    assert _provenance(folder) == _provenance(reference)
+
+
+RAY_CLI = [sys.executable, "-m", "ray.scripts.scripts"]
+"""The ``ray`` command of this interpreter's Ray."""
+SOCKET_ROOT_MAX = 40
+"""Longest temporary folder for a Ray node: its AF_UNIX sockets (at most 107 bytes) lie ~62 below it."""
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def _environ_has(pid: int, marker: bytes) -> bool:
+    try:
+        return marker in Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+    except OSError:
+        return False
+
+
+@dataclass(frozen=True)
+class RayCluster:
+    address: str
+    env: dict[str, str]
+    """What a driver needs to join: the cluster's token, the project on the path."""
+
+
+@pytest.fixture
+def ray_cluster(tmp_path_factory) -> Iterator[RayCluster]:
+    """A Ray head and a second node of one CPU each, started with ``ray start`` as separate process
+    groups, as a user starts a cluster; killed afterwards by their process groups and by the
+    cluster's token in their environment, whatever happened (``ray stop`` would also stop any
+    other Ray instance on this machine).
+
+    Addresses are 127.0.0.1; Ray 2.61 itself replaces a loopback ``--node-ip-address`` by the host's
+    address and its servers listen on every interface, so the cluster has its own token (Ray's
+    token authentication): nothing else can join it. No dashboard, a small object store, every
+    port that would default to a fixed number chosen free, temporary folders of its own.
+    """
+    temp = tmp_path_factory.mktemp("ray")
+    own_temp = len(str(temp)) > SOCKET_ROOT_MAX
+    if own_temp:
+        temp = Path(tempfile.mkdtemp(prefix="aorray-"))
+    token = secrets.token_hex(32)
+    env = {name: value for name, value in os.environ.items() if name != "RAY_ADDRESS"}
+    path = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH")]))  # the project on every node
+    env.update(RAY_AUTH_TOKEN=token, RAY_USAGE_STATS_ENABLED="0", PYTHONPATH=path, OMP_NUM_THREADS="1")
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    node_options = [
+        "--node-ip-address=127.0.0.1",
+        "--num-cpus=1",
+        "--object-store-memory=100000000",
+        "--include-log-monitor=false",
+        "--disable-usage-stats",
+    ]
+    head = ["--head", f"--port={port}", "--include-dashboard=false", f"--dashboard-port={_free_port()}"]
+    groups: list[int] = []
+
+    def start(name: str, options: list[str]) -> None:
+        log = temp / f"{name}.log"
+        with open(log, "w") as output:
+            per_node = [f"--dashboard-agent-listen-port={_free_port()}", f"--temp-dir={temp / name}"]
+            process = subprocess.Popen(
+                [*RAY_CLI, "start", *options, *node_options, *per_node],
+                env=env,
+                stdout=output,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,  # its daemons keep this process group: the finalizer kills it
+            )
+            groups.append(process.pid)
+            assert process.wait(timeout=180) == 0, f"ray start ({name}) failed:\n{log.read_text()[-3000:]}"
+
+    try:
+        start("h", head)
+        start("n", [f"--address={address}"])
+        yield RayCluster(address, env)
+    finally:
+        marker = f"RAY_AUTH_TOKEN={token}".encode()
+        for group in groups:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(group, signal.SIGTERM)
+        deadline = time.monotonic() + 5  # the GCS server may not exit on SIGTERM at all
+        while time.monotonic() < deadline and _cluster_processes(marker):
+            time.sleep(0.2)
+        for pid in _cluster_processes(marker):  # stragglers, by the token in their environment
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        for group in groups:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(group, signal.SIGKILL)
+        if own_temp:
+            shutil.rmtree(temp, ignore_errors=True)
+
+
+def _cluster_processes(marker: bytes) -> list[int]:
+    """Live processes whose environment holds ``marker`` (the cluster's token)."""
+    pids = [int(entry.name) for entry in Path("/proc").iterdir() if entry.name.isdigit()]
+    return [pid for pid in pids if pid != os.getpid() and _alive(pid) and _environ_has(pid, marker)]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed (optional extra)")
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="the cluster's processes are found through /proc")
+def test_a_ray_cluster_of_two_nodes_gives_the_local_results(tmp_path, reference, ray_cluster):
+    """The grid submitted with ``--executor ray --address`` to a head and a second node: the stored
+    runs are the local executor's byte for byte (provenance less :data:`VARYING_PROVENANCE`), and
+    runs went to both nodes (one CPU each, so neither can take them all at once)."""
+    folder = tmp_path / "results"
+    argv = _args(folder, *SMALL_GRID, "--executor", "ray", "--address", ray_cluster.address)
+    driver = subprocess.run(
+        [sys.executable, "-c", DRIVER, *argv],  # python -m benchmarks.replicate, with the example method
+        cwd=REPO,
+        env=ray_cluster.env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert driver.returncode == 0, driver.stderr[-3000:]
+    assert _run_files(folder) == _run_files(reference)
+    assert _provenance(folder) == _provenance(reference)
+    assert len(_ray_nodes(folder)) == 2, "every run went to one node"
+    (session,) = results.load_sessions(folder).itertuples(index=False)
+    assert session.executor == "ray" and session.workers == 2 and session.runs == len(_run_files(reference))
+    assert "x the floor max(compute / workers, longest run)" in driver.stderr
 
 
 @pytest.mark.slow

@@ -37,7 +37,7 @@ from benchmarks.catalog import MethodEntry
 from benchmarks.reporting import stats
 from benchmarks.reporting.claims import NON_INFERIORITY_MARGIN, ClaimResult, budget_percent
 from benchmarks.reporting.stats import VERDICT_RULES, Verdict
-from benchmarks.results import ResultTables
+from benchmarks.results import SCHEDULING_GOAL, ResultTables, scheduling_floor, scheduling_ratio
 from benchmarks.studies import ResolvedEntry
 from data.rendered_report import statistics_table
 
@@ -655,9 +655,10 @@ def sessions_table(frame: pd.DataFrame) -> Table | None:
     if frame.empty:
         return None
     rows = []
-    for r in frame.itertuples(index=False):
+    for session, r in zip(frame.to_dict("records"), frame.itertuples(index=False), strict=True):
         workers = r.workers if r.workers and r.workers > 0 else None
-        ideal = max(r.compute_s / workers, r.longest_run_s) if workers else None
+        ideal = scheduling_floor(session)
+        ratio = scheduling_ratio(session)
         estimated = r.estimated_wall_s if r.estimated_wall_s is not None and pd.notna(r.estimated_wall_s) else None
         rows.append(
             {
@@ -668,7 +669,7 @@ def sessions_table(frame: pd.DataFrame) -> Table | None:
                 "wall s": number(r.wall_s, 0),
                 "compute s": number(r.compute_s, 0),
                 "ideal s": MISSING if ideal is None else number(ideal, 0),
-                "wall / ideal": MISSING if not ideal else number(r.wall_s / ideal, 2),
+                "wall / ideal": MISSING if ratio is None else number(ratio, 2),
                 "estimated s": MISSING if estimated is None else number(estimated, 0),
                 "wall / estimated": MISSING if not estimated else number(r.wall_s / estimated, 2),
             }
@@ -676,8 +677,8 @@ def sessions_table(frame: pd.DataFrame) -> Table | None:
     columns = list(rows[0])
     return Table(
         "sessions",
-        "Grid sessions: wall time against the ideal max(compute / workers, longest run) and against the "
-        "--dry-run estimate of the same runs",
+        "Grid sessions: wall time against the ideal max(compute / workers, longest run) (goal: wall / ideal "
+        f"<= {SCHEDULING_GOAL}) and against the --dry-run estimate of the same runs",
         _frame(rows, columns),
         frame,
     )

@@ -10,7 +10,8 @@ executor needs no file system shared with its workers.
   it runs in the driver process.
 - :class:`RayExecutor`: Ray tasks of one CPU each (optional extra ``ray``); the data set is put
   in Ray's object store once, so workers need neither the data cache nor the GERMS folder. The
-  workers must import this project (same commit): on a cluster, install it on every node.
+  workers must import this project (same commit): on a cluster, install it on every node. Each
+  run's provenance records the Ray node it ran on (``machine.ray_node_id``).
 
 Both yield results as runs finish, in any order; a run that raises is yielded as a
 :class:`RunFailure` and the others go on.
@@ -208,6 +209,18 @@ def _guarded(spec: RunSpec, dataset_ref: DatasetRef, code: dict[str, Any], datas
         return RunFailure(spec.key, f"{type(error).__name__}: {error}".splitlines()[0], traceback.format_exc())
 
 
+def _guarded_on_ray_node(spec: RunSpec, dataset_ref: DatasetRef, code: dict[str, Any], dataset: BeliefDataset):
+    """:func:`_guarded` in a Ray task, with the Ray node it ran on in the provenance: the host name
+    alone cannot tell the nodes of a cluster apart when several share a machine."""
+    import ray
+
+    outcome = _guarded(spec, dataset_ref, code, dataset)
+    if isinstance(outcome, RunResult):
+        machine = {**outcome.provenance["machine"], "ray_node_id": ray.get_runtime_context().get_node_id()}
+        outcome = dataclasses.replace(outcome, provenance={**outcome.provenance, "machine": machine})
+    return outcome
+
+
 def _init_worker(driver_pid: int | None = None) -> None:
     """One torch thread; and in a pool worker, exit when the driver is gone (a SIGKILLed driver
     cannot shut its pool down, and an orphaned worker would wait for work forever)."""
@@ -233,6 +246,8 @@ class LocalExecutor:
         if workers < 1:
             raise AorError(f"--workers must be >= 1, got {workers}")
         self.workers = workers
+        self.slots: int | None = workers
+        """Runs that can go at once (the scheduling check's ``workers``)."""
 
     def run(
         self, specs: Sequence[RunSpec], dataset_ref: DatasetRef, dataset: BeliefDataset, code: dict[str, Any]
@@ -262,7 +277,9 @@ class LocalExecutor:
 
 
 class RayExecutor:
-    """Ray tasks of one CPU each; ``address`` None starts a local instance of ``workers`` CPUs."""
+    """Ray tasks of one CPU each; ``address`` None starts a local instance of ``workers`` CPUs,
+    otherwise the driver joins the cluster at ``address`` (``HOST:PORT`` of its head, as printed by
+    ``ray start --head``) and every CPU of the cluster is a worker."""
 
     name = "ray"
 
@@ -271,9 +288,13 @@ class RayExecutor:
             import ray
         except ImportError:
             raise AorError("--executor ray needs Ray: pip install 'aorbench[ray]'") from None
+        if address and workers is not None:
+            raise AorError("--workers sets a local Ray instance's CPUs; a cluster's are its nodes' --num-cpus")
         self.ray = ray
         self.workers = workers
         self.address = address
+        self.slots: int | None = None
+        """The cluster's CPUs, once connected: one run each (the scheduling check's ``workers``)."""
 
     def run(
         self, specs: Sequence[RunSpec], dataset_ref: DatasetRef, dataset: BeliefDataset, code: dict[str, Any]
@@ -293,7 +314,8 @@ class RayExecutor:
                 options["num_cpus"] = self.workers
             ray.init(**options)
         try:
-            remote = ray.remote(num_cpus=1, max_retries=0)(_guarded)
+            self.slots = int(ray.cluster_resources().get("CPU", 0)) or None
+            remote = ray.remote(num_cpus=1, max_retries=0)(_guarded_on_ray_node)
             dataset_handle = ray.put(dataset)
             spec_of = {remote.remote(spec, dataset_ref, code, dataset_handle): spec for spec in specs}
             pending = list(spec_of)
