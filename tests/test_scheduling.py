@@ -1,0 +1,81 @@
+"""The grid's scheduling: the longest-first simulation behind every wall-time estimate (one machine
+and a cluster of N), and the check of a finished session against its floor."""
+
+from __future__ import annotations
+
+import pytest
+
+import methods
+from benchmarks import replicate, results
+from tests.conftest import SMALL_SYNTH
+
+
+def test_longest_first_on_hand_made_durations():
+    # 5 | 4 -> 5, 4; 3 -> 5, 7; 3 -> 8, 7; 1 -> 8, 8.
+    assert replicate.makespan([5.0, 4.0, 3.0, 3.0, 1.0], workers=2) == 8.0
+    # Longest first is not optimal: 3 | 3, then 2, 2, 2 -> 7 (3+2+2 | 3+2), where 6 (3+3 | 2+2+2) exists.
+    assert replicate.makespan([2.0, 3.0, 2.0, 3.0, 2.0], workers=2) == 7.0
+    # The order given does not matter; the longest run bounds the wall time from below.
+    assert replicate.makespan([1.0, 10.0, 1.0], workers=4) == 10.0
+    assert replicate.makespan([4.0, 4.0, 4.0], workers=1) == 12.0
+    assert replicate.makespan([], workers=3) == 0.0
+
+
+def test_a_cluster_is_the_same_simulation_over_nodes_x_workers_slots():
+    estimates = {"a": 6.0, "b": 5.0, "c": 4.0, "d": 3.0, "e": 2.0, "f": 2.0}
+    # One machine, 2 workers: 6 | 5; 4 -> 6, 9; 3 -> 9, 9; 2 -> 11, 9; 2 -> 11, 11.
+    assert replicate.cluster_wall_s(estimates, workers=2, nodes=1) == 11.0
+    # Two machines, 4 slots: 6 | 5 | 4 | 3; 2 -> 6, 5, 4, 5; 2 -> 6, 5, 6, 5.
+    assert replicate.cluster_wall_s(estimates, workers=2, nodes=2) == 6.0
+    # More slots than runs: the longest run.
+    assert replicate.cluster_wall_s(estimates, workers=2, nodes=8) == 6.0
+
+
+def test_longest_first_stays_within_the_goal_on_a_paper_like_mix():
+    """Hundreds of runs of a few sizes (PPO-DE's long runs, TD3-VTM's, short baselines): the
+    simulated wall time is within SCHEDULING_GOAL of max(compute / slots, longest run)."""
+    durations = [5_600.0] * 220 + [1_900.0] * 180 + [600.0] * 120 + [5.0] * 60
+    for slots in (2, 8, 32):
+        floor = max(sum(durations) / slots, max(durations))
+        assert replicate.makespan(durations, slots) / floor <= results.SCHEDULING_GOAL
+
+
+def test_the_scheduling_ratio_of_a_session():
+    session = {"wall_s": 12.0, "compute_s": 20.0, "longest_run_s": 4.0, "workers": 2}
+    assert results.scheduling_floor(session) == 10.0  # compute / workers
+    assert results.scheduling_ratio(session) == pytest.approx(1.2)
+    serial_tail = {"wall_s": 6.6, "compute_s": 10.0, "longest_run_s": 6.0, "workers": 4}
+    assert results.scheduling_floor(serial_tail) == 6.0  # the longest run
+    assert results.scheduling_ratio(serial_tail) == pytest.approx(1.1)
+    for workers in (None, 0, float("nan")):
+        assert results.scheduling_ratio({**session, "workers": workers}) is None
+    line = replicate.scheduling_line({**session, "wall_s": 12.4})
+    assert "1.24 x the floor max(compute / workers, longest run) = 0 min 10 s" in line and "on 2 workers" in line
+
+
+def test_a_finished_grid_closes_with_its_scheduling_ratio(tmp_path, capsys, monkeypatch, small_synth):
+    monkeypatch.setitem(methods.METHOD_MODULES, "cem_linear", "methods.examples.cem_linear")
+    small = [item for name, value in SMALL_SYNTH.items() for item in ("--set", f"data.{name}={value}")]
+    argv = ["--profile", "smoke", "--dataset", "synth", *small, "--results", str(tmp_path), "--no-report"]
+    assert replicate.main([*argv, "--method", "cem_linear", "--seeds", "2", "--workers", "1"]) == 0
+    (session,) = results.load_sessions(tmp_path).to_dict("records")
+    assert replicate.scheduling_line(session) in capsys.readouterr().err
+    assert results.scheduling_ratio(session) >= 1.0  # a wall time never beats its own runs' seconds
+
+
+def test_the_dry_run_estimates_one_machine_and_a_cluster(tmp_path, capsys, monkeypatch, small_synth):
+    monkeypatch.setitem(methods.METHOD_MODULES, "cem_linear", "methods.examples.cem_linear")
+    small = [item for name, value in SMALL_SYNTH.items() for item in ("--set", f"data.{name}={value}")]
+    argv = ["--profile", "smoke", "--dataset", "synth", *small, "--results", str(tmp_path), "--no-report"]
+    grid = ["--method", "cem_linear", "--method", "oracle", "--seeds", "3", "--workers", "2", "--dry-run"]
+    assert replicate.main([*argv, *grid, "--nodes", "3"]) == 0
+    out = capsys.readouterr().out
+    (estimate,) = (tmp_path / "estimates").iterdir()
+    per_run = list(results.estimated_runs(estimate).values())
+    assert len(per_run) == 6
+    one = replicate._duration(replicate.makespan(per_run, 2))
+    three = replicate._duration(replicate.makespan(per_run, 6))
+    assert f"estimated wall time: {one} on 2 workers" in out
+    assert f"cluster of 3 such machines (--executor ray): {three} on 3 nodes x 2 workers" in out
+    assert replicate.main([*argv, *grid, "--nodes", "0"]) == 2
+    assert "--nodes must be >= 1, got 0" in capsys.readouterr().err
