@@ -6,7 +6,9 @@ from __future__ import annotations
 import pytest
 
 import methods
+from aorbench.errors import AorError
 from benchmarks import replicate, results
+from benchmarks.running.executors import make_executor
 from tests.conftest import SMALL_SYNTH
 
 
@@ -79,3 +81,10 @@ def test_the_dry_run_estimates_one_machine_and_a_cluster(tmp_path, capsys, monke
     assert f"cluster of 3 such machines (--executor ray): {three} on 3 nodes x 2 workers" in out
     assert replicate.main([*argv, *grid, "--nodes", "0"]) == 2
     assert "--nodes must be >= 1, got 0" in capsys.readouterr().err
+
+
+def test_workers_do_not_apply_to_a_cluster():
+    pytest.importorskip("ray")
+    with pytest.raises(AorError, match="--workers sets a local Ray instance's CPUs"):
+        make_executor("ray", 2, "127.0.0.1:6379")
+    assert make_executor("ray", None, "127.0.0.1:6379").slots is None  # known once connected
