@@ -560,6 +560,7 @@ def estimate_runs(
     timings = calibrate(plan, dataset) if to_do else {}
     rows: dict[tuple[str, str], list[int | float]] = {}
     estimates: dict[str, float] = {}
+    test_frames: dict[str, int] = {}
     for spec in plan.grid.runs:
         row = rows.setdefault((spec.key.method, spec.key.variant), [0, 0, 0.0])
         if spec.key in plan.done:
@@ -567,7 +568,9 @@ def estimate_runs(
             continue
         seconds = measured.get((spec.key.method, spec.key.variant, spec.key.profile))
         if seconds is None:
-            seconds = timings[spec.key.method].estimate(spec, len(dataset.rows(spec.key.arm, "test")))
+            if spec.key.arm not in test_frames:  # counting an arm's test frames is slow: once per arm
+                test_frames[spec.key.arm] = len(dataset.rows(spec.key.arm, "test"))
+            seconds = timings[spec.key.method].estimate(spec, test_frames[spec.key.arm])
         row[1] += 1
         row[2] += seconds
         estimates[spec.key.folder_name] = seconds
