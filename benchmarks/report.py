@@ -357,7 +357,7 @@ def why_blocks(stored: StoredResults, files: dict[str, bytes]) -> list[Block]:
     if document is None:
         return []
     blocks: list[Block] = [Heading(2, "Why blind moves win: protocol, state and budget")]
-    blocks += [Text(paragraph) for paragraph in document.paragraphs]
+    blocks += [Items(part) if isinstance(part, tuple) else Text(part) for part in document.paragraphs]
     blocks += [TableBlock(table) for table in document.tables]
     for figure in document.figures:
         files[f"figures/{figure.name}.png"] = figure.png

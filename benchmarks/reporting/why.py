@@ -62,9 +62,9 @@ class WhyFigure:
 
 @dataclass(frozen=True)
 class WhyDocument:
-    """What the report shows: paragraphs, then tables and figures."""
+    """What the report shows: paragraphs (a tuple of strings is a bulleted list), then tables and figures."""
 
-    paragraphs: tuple[str, ...]
+    paragraphs: tuple[str | tuple[str, ...], ...]
     tables: tuple[Table, ...]
     figures: tuple[WhyFigure, ...]
 
@@ -381,20 +381,26 @@ def _mean_gap(rows: list[dict], setting: Setting) -> float:
     return float(np.mean(gaps)) if gaps else math.nan
 
 
-def why_paragraphs(tables: ResultTables, per_setting: list[dict], overall: list[dict]) -> list[str]:
-    """Sentences built from the measured numbers: per axis, how each setting moved random and the
-    learned planners' mean gap to random at k = T, against the common protocol."""
-    paragraphs = []
+def why_paragraphs(
+    tables: ResultTables, per_setting: list[dict], overall: list[dict]
+) -> list[str | tuple[str, ...]]:
+    """Sentences built from the measured numbers: per arm, the learned planners' mean gap to random
+    at k = T under the common protocol, then one item per setting: how it moved random and that gap.
+    A tuple is a bulleted list."""
+    paragraphs: list[str | tuple[str, ...]] = []
     for arm in tables.arms:
         rows = planner_rows(tables, arm)
         if not any(row["setting"] is COMMON for row in rows):
             continue
         common_gap = _mean_gap(rows, COMMON)
         common_random = next(row["random"].mean() for row in rows if row["setting"] is COMMON)
-        parts = [
-            f"{arm} arm. Under the common protocol the learned planners' accuracy at k = T is on average "
-            f"{common_gap:+.3f} against random's {common_random:.3f}."
-        ]
+        common = ", ".join(f"{row['method']} {row['values'].mean():.3f}" for row in rows if row["setting"] is COMMON)
+        paragraphs.append(
+            f"{arm.capitalize()} arm, accuracy at k = T. Under the common protocol uniform-random moves reach "
+            f"{common_random:.3f} and the learned planners {common}: on average {common_gap:+.3f} against random. "
+            "Each setting against that (random's change; the planners' mean gap to random and its change):"
+        )
+        items = []
         for study_name in WHY_STUDIES:
             for setting in axis_settings(study_name):
                 if setting is COMMON:
@@ -405,15 +411,15 @@ def why_paragraphs(tables: ResultTables, per_setting: list[dict], overall: list[
                 random = chosen[0]["random"].mean()
                 gap = _mean_gap(rows, setting)
                 movers = ", ".join(f"{row['method']} {row['values'].mean():.3f}" for row in chosen)
-                parts.append(
-                    f"{setting.label} ({study_name}): random {random:.3f} ({random - common_random:+.3f}), mean gap of "
-                    f"the learned planners to random {gap:+.3f} ({gap - common_gap:+.3f} against the common protocol; "
-                    f"{movers})."
+                items.append(
+                    f"{setting.label} ({study_name}): random {random:.3f} ({random - common_random:+.3f}); planners "
+                    f"{gap:+.3f} against random ({gap - common_gap:+.3f}): {movers}."
                 )
-        paragraphs.append(" ".join(parts))
+        if items:
+            paragraphs.append(tuple(items))
     for item in overall:
         paragraphs.append(
-            f"{item['arm']} arm: the best learned planner found is {item['best learned']} under "
+            f"{item['arm'].capitalize()} arm: the best learned planner found is {item['best learned']} under "
             f"'{item['setting']}' ({item['accuracy']:.3f} at k = T against random's {item['random']:.3f}: "
             f"{item['difference']:+.3f}, {item['confidence']:.2%} CI {interval(item['ci_low'], item['ci_high'])}, "
             f"{item['verdict']}); it closes "
