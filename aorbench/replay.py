@@ -16,7 +16,9 @@ Shared library pieces for the off-policy methods (TD3-VTM and its variants, DDPG
 Every buffer stores named tensors in preallocated torch buffers (``torch.empty``: pages are only
 touched as the buffer fills, so a capacity of 1e6 costs memory only for what is stored), takes
 batches of rows with ``extend`` and returns a :class:`ReplaySample`. Every random draw comes from
-the caller's ``torch.Generator``.
+the caller's ``torch.Generator``. A field declared :class:`Frames` holds rendered 8-bit images:
+given as float32 k/255 (what an env's pixel observation is), stored as uint8 (a quarter of the
+memory: a 256x256x3 frame is 192 KiB, not 768 KiB), read back as the same float32 values.
 """
 
 from __future__ import annotations
@@ -130,8 +132,33 @@ class ReplaySample:
     weights: torch.Tensor
 
 
-TensorSpec = Mapping[str, tuple[tuple[int, ...], torch.dtype]]
-"""Field name -> (per-row shape, dtype) of the tensors a buffer stores."""
+@dataclass(frozen=True)
+class Frames:
+    """A stored field of 8-bit frames: rows given as float32 values k/255 (k = 0..255, the pixel
+    observation of a rendered RGB image) or as uint8 k, kept as uint8 and read back as float32
+    k/255, bitwise the values given. A float that is not some k/255 is refused (it would be
+    rounded: a silent change of the observation)."""
+
+    shape: tuple[int, ...]
+    """Per-row shape, e.g. (3 * 64 * 64,) for flattened (3, 64, 64) frames."""
+
+    @staticmethod
+    def encode(value: torch.Tensor) -> torch.Tensor:
+        if value.dtype == torch.uint8:
+            return value
+        levels = torch.round(value * 255.0)
+        in_range = bool(((levels >= 0) & (levels <= 255)).all())
+        if not in_range or not torch.equal(levels / 255.0, value):
+            raise ValueError("Frames fields take 8-bit images as values k/255 (k = 0..255) or uint8")
+        return levels.to(torch.uint8)
+
+    @staticmethod
+    def decode(stored: torch.Tensor) -> torch.Tensor:
+        return stored.to(torch.float32) / 255.0
+
+
+TensorSpec = Mapping[str, tuple[tuple[int, ...], torch.dtype] | Frames]
+"""Field name -> (per-row shape, dtype) of the tensors a buffer stores, or :class:`Frames`."""
 
 
 class _Storage:
@@ -143,8 +170,12 @@ class _Storage:
         if not spec:
             raise ValueError("a replay buffer needs at least one stored field")
         self.capacity = capacity
+        self.frames = {name for name, field in spec.items() if isinstance(field, Frames)}
         self.tensors = {
-            name: torch.empty((capacity, *shape), dtype=dtype, device=device) for name, (shape, dtype) in spec.items()
+            name: torch.empty((capacity, *field.shape), dtype=torch.uint8, device=device)
+            if isinstance(field, Frames)
+            else torch.empty((capacity, *field[0]), dtype=field[1], device=device)
+            for name, field in spec.items()
         }
         self.cursor = 0  # next row to write
         self.size = 0
@@ -161,13 +192,23 @@ class _Storage:
             raise ValueError(f"cannot add {n} rows to a buffer of capacity {self.capacity}")
         indices = (self.cursor + torch.arange(n)) % self.capacity
         for name, value in rows.items():
-            self.tensors[name][indices] = value.to(self.tensors[name].dtype)
+            stored = Frames.encode(value) if name in self.frames else value
+            self.tensors[name][indices] = stored.to(self.tensors[name].dtype)
         self.cursor = (self.cursor + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
         return indices
 
     def read(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
-        return {name: tensor[indices] for name, tensor in self.tensors.items()}
+        """The rows at ``indices``; :class:`Frames` fields converted to float32 here, per sample."""
+        return {
+            name: Frames.decode(tensor[indices]) if name in self.frames else tensor[indices]
+            for name, tensor in self.tensors.items()
+        }
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes the storage takes once full."""
+        return sum(tensor.numel() * tensor.element_size() for tensor in self.tensors.values())
 
 
 class _Replay:

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from aorbench.replay import PrioritizedReplay, ReplaySample, SingleUseReplay, SumTree, UniformReplay
+from aorbench.replay import Frames, PrioritizedReplay, ReplaySample, SingleUseReplay, SumTree, UniformReplay
 
 SPEC = {"x": ((2,), torch.float32), "tag": ((), torch.int64)}
 
@@ -206,3 +206,39 @@ def test_single_use_replay_refuses_to_drop_unused_transitions():
         buffer.extend(rows([3, 4]))
     with pytest.raises(ValueError):
         buffer.sample(4)
+
+
+# Frames: 8-bit images stored as uint8 ---------------------------------------------------------------
+def frame_rows(n: int, size: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    """``n`` flattened (3, size, size) frames as an env presents them: float32 k/255, and a tag."""
+    levels = torch.randint(256, (n, 3 * size * size), generator=torch.Generator().manual_seed(seed))
+    return {"obs": levels.to(torch.uint8).numpy().astype(np.float32) / np.float32(255.0), "tag": torch.arange(n)}
+
+
+@pytest.mark.parametrize("buffer_type", [PrioritizedReplay, UniformReplay, SingleUseReplay])
+@pytest.mark.parametrize("size", [64, 256])  # the quick and the paper profile's frames
+def test_frames_are_stored_as_uint8_and_read_back_bitwise(buffer_type, size):
+    capacity = 6
+    buffer = buffer_type(capacity, {"obs": Frames((3 * size * size,)), "tag": ((), torch.int64)})
+    stored = buffer.storage.tensors["obs"]
+    assert stored.dtype == torch.uint8 and stored.shape == (capacity, 3 * size * size)
+    # A quarter of float32's bytes: 12 KiB (64x64x3) or 192 KiB (256x256x3) a frame.
+    assert stored.numel() * stored.element_size() == capacity * 3 * size * size
+    assert buffer.storage.nbytes == capacity * (3 * size * size + 8)
+    given = frame_rows(4, size)
+    given["obs"] = torch.from_numpy(given["obs"])  # numpy's float32 k/255, as the Reacher computes them
+    buffer.extend(given)
+    assert torch.equal(stored[:4].long(), torch.round(given["obs"] * 255).long())
+    sample = buffer.sample(4, torch.Generator().manual_seed(0))
+    assert sample.data["obs"].dtype == torch.float32
+    assert torch.equal(sample.data["obs"], given["obs"][sample.data["tag"]])  # bitwise the values stored
+
+
+def test_frames_take_uint8_and_refuse_values_that_are_not_8_bit():
+    buffer = UniformReplay(3, {"obs": Frames((4,))})
+    buffer.extend({"obs": torch.tensor([[0, 1, 254, 255]], dtype=torch.uint8)})
+    expected = torch.tensor([[0.0, 1.0, 254.0, 255.0]]) / 255.0  # float32 k/255
+    assert torch.equal(buffer.storage.read(torch.tensor([0]))["obs"], expected)
+    for bad in ([[0.5, 0.0, 0.0, 0.0]], [[1.5, 0.0, 0.0, 0.0]], [[-1 / 255, 0.0, 0.0, 0.0]]):
+        with pytest.raises(ValueError, match="k/255"):
+            buffer.extend({"obs": torch.tensor(bad)})
