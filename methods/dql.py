@@ -16,6 +16,11 @@ One iteration (as in the original) moves ``num_envs`` = 128 parallel episodes on
 transitions, and makes one SGD step on a minibatch of 128. A variant uses the reward of TD3-VTM
 eq. 6 (-1 wrong, 0 right and entropy not lower, +1 right and lower) instead of the margin reward.
 See :data:`INTERPRETATIONS` for every choice the sources leave open.
+
+On an env that declares image observations (a 3-D ``observation_shape``, e.g. the thesis's
+Reacher on pixels through :mod:`aorbench.gym_bridge`), ``trunk`` puts a CNN of
+:mod:`aorbench.cnn` before the hidden layers, and the replay keeps the frames as uint8
+(:class:`aorbench.replay.Frames`). The default, ``trunk="mlp"``, is the network above.
 """
 
 from __future__ import annotations
@@ -27,11 +32,12 @@ from typing import Any, Literal
 import torch
 from torch import nn
 
+from aorbench.cnn import check_trunk, image_encoder
 from aorbench.env import EnvConfig
 from aorbench.nn import mlp
 from aorbench.policy import Policy, register_policy
 from aorbench.record import TrainingRecord
-from aorbench.replay import UniformReplay
+from aorbench.replay import Frames, UniformReplay
 from methods import TrainingEnv
 
 PAPER = "Malmir et al. 2015, Deep Q-learning for Active Recognition of GERMS (BMVC), the baseline of all three papers"
@@ -44,6 +50,10 @@ class Config:
     # Network and reward (original) -------------------------------------------------------------------
     hidden_sizes: tuple[int, ...] = (512, 512)
     """Hidden ReLU layers of the Q network (136-512-512-10)."""
+    trunk: Literal["mlp", "nature", "ddpg"] = "mlp"
+    """Not the original's (its input is the belief vector): ``mlp`` feeds the observation to the
+    hidden layers; ``nature`` (Mnih et al. 2015's CNN to FC 512) or ``ddpg`` (the thesis code's
+    DDPG CNN) first encodes the (C, H, W) frames an image env declares (:mod:`aorbench.cnn`)."""
     reward: Literal["margin", "entropy"] = "margin"
     """``margin``: +10 (top1 - top2) if right, -10 if wrong (original); ``entropy``: TD3-VTM eq. 6."""
     gamma: float = 0.9
@@ -108,6 +118,8 @@ class Config:
     def __post_init__(self) -> None:
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ValueError(f"hidden_sizes must be positive, got {self.hidden_sizes}")
+        if self.trunk not in ("mlp", "nature", "ddpg"):
+            raise ValueError(f"trunk must be 'mlp', 'nature' or 'ddpg', got {self.trunk!r}")
         for name in ("horizon", "iterations", "num_envs", "batch_size", "target_update_every", "log_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -238,9 +250,28 @@ def epsilon_greedy(q: torch.Tensor, epsilon: float, generator: torch.Generator) 
     return torch.where(explore, uniform, greedy)
 
 
-def make_q_network(obs_dim: int, hidden_sizes: tuple[int, ...], n_actions: int) -> nn.Sequential:
-    """Q(s, .; theta): 136-512-512-10 with ReLU (original)."""
-    return mlp([obs_dim, *hidden_sizes, n_actions])
+def make_q_network(
+    obs_dim: int,
+    hidden_sizes: tuple[int, ...],
+    n_actions: int,
+    trunk: str = "mlp",
+    obs_shape: tuple[int, ...] | None = None,
+) -> nn.Sequential:
+    """Q(s, .; theta): 136-512-512-10 with ReLU (original); with a CNN ``trunk``, the flattened
+    (C, H, W) frames of ``obs_shape`` -> CNN -> FC 512 ReLU -> the hidden layers -> n_actions."""
+    if trunk == "mlp":
+        return mlp([obs_dim, *hidden_sizes, n_actions])
+    check_trunk(trunk, obs_shape or (obs_dim,))
+    encoder, width = image_encoder(obs_shape, trunk)
+    return nn.Sequential(*encoder, *mlp([width, *hidden_sizes, n_actions]))
+
+
+def observation_field(env: Any) -> tuple[tuple[int, ...], torch.dtype] | Frames:
+    """How the replay stores the env's observation rows: as uint8 :class:`~aorbench.replay.Frames`
+    when the env declares (C, H, W) images (rendered frames, k/255), else as float32 vectors."""
+    if len(getattr(env, "observation_shape", ())) == 3:
+        return Frames((env.observation_dim,))
+    return ((env.observation_dim,), torch.float32)
 
 
 @register_policy("dql")
@@ -250,13 +281,25 @@ class EpsilonGreedyPolicy(Policy):
     action_kind = "discrete"
 
     def __init__(
-        self, obs_dim: int, hidden_sizes: tuple[int, ...], n_actions: int, epsilon: float, q: nn.Module | None = None
+        self,
+        obs_dim: int,
+        hidden_sizes: tuple[int, ...],
+        n_actions: int,
+        epsilon: float,
+        q: nn.Module | None = None,
+        trunk: str = "mlp",
+        obs_shape: tuple[int, ...] | None = None,
     ) -> None:
         self.obs_dim = obs_dim
         self.hidden_sizes = tuple(hidden_sizes)
         self.n_actions = n_actions
         self.epsilon = epsilon
-        self.q = copy.deepcopy(q) if q is not None else make_q_network(obs_dim, self.hidden_sizes, n_actions)
+        self.trunk = trunk
+        self.obs_shape = tuple(obs_shape) if obs_shape is not None else None
+        if q is not None:
+            self.q = copy.deepcopy(q)
+        else:
+            self.q = make_q_network(obs_dim, self.hidden_sizes, n_actions, trunk, self.obs_shape)
         self.q.requires_grad_(False).eval()
 
     @torch.no_grad()
@@ -269,6 +312,7 @@ class EpsilonGreedyPolicy(Policy):
             "hidden_sizes": list(self.hidden_sizes),
             "n_actions": self.n_actions,
             "epsilon": self.epsilon,
+            **({"trunk": self.trunk, "obs_shape": list(self.obs_shape)} if self.trunk != "mlp" else {}),
         }
 
     def networks(self) -> dict[str, nn.Module]:
@@ -280,10 +324,12 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> Epsilo
     """Deep Q-learning: ``iterations`` x (one epsilon-greedy move of every episode, store, one SGD step)."""
     if env.action_kind != "discrete":
         raise ValueError("DQL needs a discrete action space")
+    obs_shape = tuple(getattr(env, "observation_shape", (env.observation_dim,)))
+    check_trunk(config.trunk, obs_shape)
     generator = torch.Generator().manual_seed(seed)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
-        q_net = make_q_network(env.observation_dim, config.hidden_sizes, env.n_actions)
+        q_net = make_q_network(env.observation_dim, config.hidden_sizes, env.n_actions, config.trunk, obs_shape)
     target_net = copy.deepcopy(q_net).requires_grad_(False)
     if config.optimizer_kind == "adam":
         optimizer: torch.optim.Optimizer = torch.optim.Adam(q_net.parameters(), lr=config.lr)
@@ -298,10 +344,10 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> Epsilo
     replay = UniformReplay(
         config.buffer_capacity,
         {
-            "obs": ((env.observation_dim,), torch.float32),
+            "obs": observation_field(env),
             "action": ((), torch.int64),
             "reward": ((), torch.float32),
-            "next_obs": ((env.observation_dim,), torch.float32),
+            "next_obs": observation_field(env),
             "terminal": ((), torch.float32),
         },
     )
@@ -359,10 +405,21 @@ def train(env: Any, config: Config, seed: int, record: TrainingRecord) -> Epsilo
             record.log(iteration, **row)
             record.checkpoint(  # validation curve, if the harness asks
                 iteration,
-                lambda: EpsilonGreedyPolicy(
-                    env.observation_dim, config.hidden_sizes, env.n_actions, config.test_epsilon, q_net
-                ),
+                lambda: _policy(env, config, q_net, obs_shape),
             )
             finished.clear()
             losses.clear()
-    return EpsilonGreedyPolicy(env.observation_dim, config.hidden_sizes, env.n_actions, config.test_epsilon, q_net)
+    return _policy(env, config, q_net, obs_shape)
+
+
+def _policy(env: Any, config: Config, q_net: nn.Module, obs_shape: tuple[int, ...]) -> EpsilonGreedyPolicy:
+    image = config.trunk != "mlp"
+    return EpsilonGreedyPolicy(
+        env.observation_dim,
+        config.hidden_sizes,
+        env.n_actions,
+        config.test_epsilon,
+        q_net,
+        trunk=config.trunk,
+        obs_shape=obs_shape if image else None,
+    )

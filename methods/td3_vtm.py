@@ -25,6 +25,12 @@ Where the paper is silent the choice is a ``Config`` field, explained in :data:`
 (the report's deviations section): total steps and warm-up, bootstrapping at T_max, the form of
 rho before the buffer is full, the scale of the critic's action input, the maximal priority of new
 transitions, parallel episodes and transitions per update.
+
+On an env that declares image observations (a 3-D ``observation_shape``, e.g. the thesis's
+Reacher on pixels through :mod:`aorbench.gym_bridge`), ``trunk`` gives the actor and each critic
+its own CNN of :mod:`aorbench.cnn` before the hidden layers (the critic's action joins the CNN's
+512 features), and the buffer keeps the frames as uint8 (:class:`aorbench.replay.Frames`). The
+default, ``trunk="mlp"``, is the paper's networks above.
 """
 
 from __future__ import annotations
@@ -36,12 +42,13 @@ from typing import Any, Literal
 import torch
 from torch import nn
 
+from aorbench.cnn import check_trunk, image_encoder
 from aorbench.env import EnvConfig
 from aorbench.evaluate import BOUNDARY_INTERPRETATION
 from aorbench.nn import adam, mixed_forward, mlp, soft_update
 from aorbench.policy import Policy, register_policy
 from aorbench.record import TrainingRecord
-from aorbench.replay import PrioritizedReplay, ReplaySample, SingleUseReplay, UniformReplay
+from aorbench.replay import Frames, PrioritizedReplay, ReplaySample, SingleUseReplay, UniformReplay
 from methods import TrainingEnv
 
 PAPER = (
@@ -60,6 +67,10 @@ class Config:
     """Hidden layers of the policy and value networks (136-512-512-1 and 137-512-512-1, sec. 4.2.1)."""
     critic_action_input: Literal["normalized", "joint_units"] = "normalized"
     """Unstated: the critic's action input as move / 512 in [-1, 1], or in joint units (+-512)."""
+    trunk: Literal["mlp", "nature", "ddpg"] = "mlp"
+    """Not the paper's (its input is the belief vector): ``mlp`` feeds the observation to the hidden
+    layers; ``ddpg`` (the thesis code's DDPG CNN: 32 7x7/3, 64 3x3/2, 64 3x3/1, FC 512) or
+    ``nature`` (Mnih et al. 2015's) first encodes the (C, H, W) frames an image env declares."""
 
     # Viewpoint transition management (sec. 3.4, 4.2.2) -------------------------------------------
     replay: Literal["prioritized", "uniform", "single_use"] = "prioritized"
@@ -137,6 +148,8 @@ class Config:
     def __post_init__(self) -> None:
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ValueError(f"hidden_sizes must be positive, got {self.hidden_sizes}")
+        if self.trunk not in ("mlp", "nature", "ddpg"):
+            raise ValueError(f"trunk must be 'mlp', 'nature' or 'ddpg', got {self.trunk!r}")
         if self.buffer_capacity < self.batch_size:
             raise ValueError(f"buffer_capacity ({self.buffer_capacity}) must hold a batch ({self.batch_size})")
         if self.replay == "single_use" and self.buffer_capacity < self.learning_starts + self.num_envs:
@@ -326,7 +339,8 @@ def td_error(target: torch.Tensor, qs: torch.Tensor) -> torch.Tensor:
 
 # The learner ---------------------------------------------------------------------------------------
 class Critic(nn.Module):
-    """Q(s, a; omega): 137-512-512-1 with ReLU (sec. 4.2.1)."""
+    """Q(s, a; omega): 137-512-512-1 with ReLU (sec. 4.2.1); with a CNN ``trunk``, the frames of
+    ``obs_shape`` -> CNN -> FC 512 ReLU, the action joined to those features, then the hidden layers."""
 
     def __init__(
         self,
@@ -335,21 +349,40 @@ class Critic(nn.Module):
         action_input_scale: float,
         precision: str = "fp32",
         action_dim: int = 1,
+        trunk: str = "mlp",
+        obs_shape: tuple[int, ...] | None = None,
     ) -> None:
         super().__init__()
+        self.encoder: nn.Sequential | None = None
+        if trunk != "mlp":
+            check_trunk(trunk, obs_shape or (obs_dim,))
+            layers, obs_dim = image_encoder(obs_shape, trunk)
+            self.encoder = nn.Sequential(*layers)
         self.net = mlp([obs_dim + action_dim, *hidden_sizes, 1])
         self.action_input_scale = action_input_scale
         self.precision = precision
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Q values (N,) of normalised actions (N, A) in [-1, 1], fp32 whatever the precision."""
-        state_action = torch.cat([obs, action * self.action_input_scale], dim=-1)
+        features = obs if self.encoder is None else mixed_forward(self.encoder, obs, self.precision)
+        state_action = torch.cat([features, action * self.action_input_scale], dim=-1)
         return mixed_forward(self.net, state_action, self.precision).squeeze(-1)
 
 
-def make_actor(obs_dim: int, hidden_sizes: tuple[int, ...], action_dim: int = 1) -> nn.Sequential:
-    """u(s; theta): 136-512-512-1, ReLU, tanh (sec. 4.2.1); times 512 in :class:`DeterministicPolicy`."""
-    return mlp([obs_dim, *hidden_sizes, action_dim], output=nn.Tanh())
+def make_actor(
+    obs_dim: int,
+    hidden_sizes: tuple[int, ...],
+    action_dim: int = 1,
+    trunk: str = "mlp",
+    obs_shape: tuple[int, ...] | None = None,
+) -> nn.Sequential:
+    """u(s; theta): 136-512-512-1, ReLU, tanh (sec. 4.2.1); times 512 in :class:`DeterministicPolicy`.
+    With a CNN ``trunk``: the frames of ``obs_shape`` -> CNN -> FC 512 ReLU -> the hidden layers -> tanh."""
+    if trunk == "mlp":
+        return mlp([obs_dim, *hidden_sizes, action_dim], output=nn.Tanh())
+    check_trunk(trunk, obs_shape or (obs_dim,))
+    encoder, width = image_encoder(obs_shape, trunk)
+    return nn.Sequential(*encoder, *mlp([width, *hidden_sizes, action_dim], output=nn.Tanh()))
 
 
 class TD3VTM:
@@ -370,14 +403,17 @@ class TD3VTM:
         self.action_dim = int(getattr(env, "action_dim", 1))
         self.generator = torch.Generator().manual_seed(seed)
         obs_dim = env.observation_dim
+        self.obs_shape = tuple(getattr(env, "observation_shape", (obs_dim,)))
+        check_trunk(config.trunk, self.obs_shape)
+        image = {"trunk": config.trunk, "obs_shape": self.obs_shape} if config.trunk != "mlp" else {}
         action_input_scale = self.action_scale if config.critic_action_input == "joint_units" else 1.0
 
         # Algorithm 1 lines 1-2: networks with random parameters (seeded), targets as copies.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
-            self.actor = make_actor(obs_dim, config.hidden_sizes, self.action_dim)
+            self.actor = make_actor(obs_dim, config.hidden_sizes, self.action_dim, **image)
             self.critics = nn.ModuleList(
-                Critic(obs_dim, config.hidden_sizes, action_input_scale, config.precision, self.action_dim)
+                Critic(obs_dim, config.hidden_sizes, action_input_scale, config.precision, self.action_dim, **image)
                 for _ in range(config.n_critics)
             )
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
@@ -385,12 +421,13 @@ class TD3VTM:
         self.actor_optimizer = adam(self.actor.parameters(), config.actor_lr)
         self.critic_optimizer = adam(self.critics.parameters(), config.critic_lr)
 
-        # Algorithm 1 line 3: the viewpoint transition buffer of capacity K.
+        # Algorithm 1 line 3: the viewpoint transition buffer of capacity K (images as uint8 frames).
+        observation = Frames((obs_dim,)) if len(self.obs_shape) == 3 else ((obs_dim,), torch.float32)
         spec = {
-            "obs": ((obs_dim,), torch.float32),
+            "obs": observation,
             "action": ((self.action_dim,), torch.float32),
             "reward": ((), torch.float32),
-            "next_obs": ((obs_dim,), torch.float32),
+            "next_obs": observation,
             "terminal": ((), torch.float32),
         }
         if config.replay == "prioritized":
@@ -532,8 +569,9 @@ class TD3VTM:
         return len(self.replay) / self.replay.capacity
 
     def policy(self) -> DeterministicPolicy:
+        image = {"trunk": self.config.trunk, "obs_shape": self.obs_shape} if self.config.trunk != "mlp" else {}
         return DeterministicPolicy(
-            self.env.observation_dim, self.config.hidden_sizes, self.action_scale, self.actor, self.action_dim
+            self.env.observation_dim, self.config.hidden_sizes, self.action_scale, self.actor, self.action_dim, **image
         )
 
 
@@ -550,12 +588,19 @@ class DeterministicPolicy(Policy):
         action_scale: float,
         actor: nn.Module | None = None,
         action_dim: int = 1,
+        trunk: str = "mlp",
+        obs_shape: tuple[int, ...] | None = None,
     ) -> None:
         self.obs_dim = obs_dim
         self.hidden_sizes = tuple(hidden_sizes)
         self.action_scale = action_scale
         self.action_dim = action_dim
-        self.actor = copy.deepcopy(actor) if actor is not None else make_actor(obs_dim, self.hidden_sizes, action_dim)
+        self.trunk = trunk
+        self.obs_shape = tuple(obs_shape) if obs_shape is not None else None
+        if actor is not None:
+            self.actor = copy.deepcopy(actor)
+        else:
+            self.actor = make_actor(obs_dim, self.hidden_sizes, action_dim, trunk, self.obs_shape)
         self.actor.requires_grad_(False).eval()
 
     @torch.no_grad()
@@ -565,7 +610,11 @@ class DeterministicPolicy(Policy):
 
     def config_dict(self) -> dict[str, Any]:
         config = {"obs_dim": self.obs_dim, "hidden_sizes": list(self.hidden_sizes), "action_scale": self.action_scale}
-        return config if self.action_dim == 1 else {**config, "action_dim": self.action_dim}
+        if self.action_dim != 1:
+            config["action_dim"] = self.action_dim
+        if self.trunk != "mlp":
+            config.update(trunk=self.trunk, obs_shape=list(self.obs_shape))
+        return config
 
     def networks(self) -> dict[str, nn.Module]:
         return {"actor": self.actor}

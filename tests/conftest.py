@@ -121,3 +121,56 @@ def train_and_score(
     learned = evaluate(policy, test_tracks, protocol).table["accuracy"].iloc[-1]
     reference = evaluate(baseline or RandomContinuous(), test_tracks, protocol).table["accuracy"].iloc[-1]
     return LearningCheck(policy, record, env, float(learned), float(reference))
+
+
+class TinyImageEnv:
+    """A Gymnasium env of 3x36x36 frames (the smallest the Nature CNN takes): one bright column
+    at the state's position; discrete moves left/stay/right or a continuous 2-D push (its first
+    component moves the column); reward -|position - centre| / 18; 8-step episodes. Cheap stand-in
+    for the Reacher's pixels in the methods' image-trunk tests (no renderer needed)."""
+
+    size = 36
+
+    @staticmethod
+    def make(actions: str = "discrete"):
+        import gymnasium
+        from gymnasium import spaces
+
+        size = TinyImageEnv.size
+
+        class _Env(gymnasium.Env):
+            def __init__(self) -> None:
+                self.observation_space = spaces.Box(0.0, 1.0, (3, size, size), np.float32)
+                self.action_space = (
+                    spaces.Discrete(3) if actions == "discrete" else spaces.Box(-1.0, 1.0, (2,), np.float32)
+                )
+
+            def _frame(self) -> np.ndarray:
+                frame = np.zeros((3, size, size), dtype=np.uint8)
+                frame[:, :, self.position] = 255
+                frame[1] //= 2  # a second grey level, so that values other than 0 and 1 occur
+                return frame.astype(np.float32) / 255.0
+
+            def reset(self, *, seed=None, options=None):
+                super().reset(seed=seed)
+                self.position, self.t = int(self.np_random.integers(size)), 0
+                return self._frame(), {}
+
+            def step(self, action):
+                move = int(action) - 1 if actions == "discrete" else int(np.sign(float(np.asarray(action)[0])))
+                self.position = int(np.clip(self.position + move, 0, size - 1))
+                self.t += 1
+                return self._frame(), -abs(self.position - size // 2) / 18.0, False, self.t >= 8, {}
+
+        return _Env()
+
+
+@pytest.fixture
+def tiny_image_env():
+    """A GymVecEnv of 2 copies of :class:`TinyImageEnv` (``actions`` discrete or continuous)."""
+    from aorbench.gym_bridge import GymVecEnv
+
+    def build(actions: str = "discrete"):
+        return GymVecEnv(lambda: TinyImageEnv.make(actions), num_envs=2, seed=0, horizon=8)
+
+    return build

@@ -11,8 +11,10 @@ from aorbench.config import replace_checked
 from aorbench.env import ViewpointPlanningVecEnv
 from aorbench.errors import ConfigError
 from aorbench.evaluate import EvalConfig, evaluate
+from aorbench.nn import mlp
 from aorbench.policy import load_policy, save_policy
 from aorbench.record import TrainingRecord
+from aorbench.replay import Frames
 from aorbench.tracks import TrackSet
 from baselines import RandomDiscrete
 from methods import dql
@@ -141,3 +143,53 @@ def test_short_training_on_synth_beats_the_random_baseline(small_synth):
     before = evaluate(untrained, test_tracks, protocol).table.accuracy.iloc[-1]
     random = evaluate(RandomDiscrete(), test_tracks, protocol).table.accuracy.iloc[-1]
     assert learned > max(random, before) + 0.02, (learned, random, before)
+
+
+# The image trunk ---------------------------------------------------------------------------------------
+def test_the_default_mlp_trunk_builds_the_original_network():
+    """trunk="mlp" (the default) is the 136-512-512-10 MLP, parameter for parameter as before."""
+    assert dql.Config().trunk == "mlp"
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(7)
+        default = dql.make_q_network(136, (512, 512), 10)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(7)
+        original = mlp([136, 512, 512, 10])
+    assert str(default) == str(original)
+    assert list(default.state_dict()) == ["0.weight", "0.bias", "2.weight", "2.bias", "4.weight", "4.bias"]
+    for name, tensor in original.state_dict().items():
+        assert torch.equal(default.state_dict()[name], tensor)
+
+
+def test_a_cnn_trunk_trains_on_frames_and_round_trips(tiny_image_env, tmp_path):
+    env = tiny_image_env("discrete")
+    config = dql.Config(trunk="nature", hidden_sizes=(16,), num_envs=2, batch_size=8, iterations=24,
+                        learning_starts=16, buffer_capacity=64, horizon=8, log_every=12)  # fmt: skip
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(0)
+        initial = dql.make_q_network(env.observation_dim, (16,), 3, "nature", env.observation_shape)
+    policy = dql.train(env, config, 0, record := TrainingRecord())
+    assert isinstance(policy.q[1], torch.nn.Conv2d) and policy.q[1].kernel_size == (8, 8)
+    assert not torch.equal(policy.q[1].weight, initial[1].weight)  # the CNN learns
+    assert math.isfinite(record.rows[-1]["loss"])
+    obs = env.reset()
+    save_policy(policy, tmp_path / "q.pt")
+    loaded = load_policy(tmp_path / "q.pt")
+    assert loaded.trunk == "nature" and loaded.obs_shape == (3, 36, 36)
+    generator = torch.Generator().manual_seed(0)
+    assert torch.equal(loaded.q(obs), policy.q(obs)) and policy.act(obs, env, generator).shape == (2,)
+
+
+def test_image_replay_keeps_uint8_frames(tiny_image_env, three_class_tracks):
+    field = dql.observation_field(tiny_image_env("discrete"))
+    assert isinstance(field, Frames) and field.shape == (3 * 36 * 36,)
+    setup = dql.training_env(dql.Config())
+    beliefs = ViewpointPlanningVecEnv(three_class_tracks, setup.env, num_envs=2, seed=0)
+    assert dql.observation_field(beliefs) == ((beliefs.observation_dim,), torch.float32)  # vectors stay float32
+
+
+def test_a_cnn_trunk_needs_image_observations(three_class_tracks):
+    with pytest.raises(ValueError, match="needs an env that declares \\(C, H, W\\) observations"):
+        short_train(three_class_tracks, trunk="nature")
+    with pytest.raises(ValueError, match="trunk must be"):
+        dql.Config(trunk="resnet")

@@ -13,6 +13,7 @@ from aorbench.config import replace_checked
 from aorbench.env import Step, ViewpointPlanningVecEnv
 from aorbench.errors import ConfigError
 from aorbench.evaluate import EvalConfig, evaluate
+from aorbench.nn import mlp
 from aorbench.policy import Policy, load_policy, save_policy
 from aorbench.record import TrainingRecord
 from aorbench.replay import ReplaySample
@@ -385,3 +386,54 @@ def test_a_ci_sized_run_beats_the_random_baseline_on_synth():
     assert check.learned > check.baseline + 0.01, (check.learned, check.baseline)
     rewards = [row["episode_reward"] for row in check.record.rows]
     assert rewards[-1] > rewards[0], rewards
+
+
+# The image trunk ---------------------------------------------------------------------------------------
+def test_the_default_mlp_trunk_builds_the_papers_networks():
+    """trunk="mlp" (the default): the actor and critic are the MLPs of sec. 4.2.1, parameter for parameter."""
+    assert Config().trunk == "mlp"
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(5)
+        actor, critic = td3_vtm.make_actor(136, (512, 512)), td3_vtm.Critic(136, (512, 512), 1.0)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(5)
+        original_actor, original_critic = mlp([136, 512, 512, 1], output=torch.nn.Tanh()), mlp([137, 512, 512, 1])
+    assert critic.encoder is None and str(actor) == str(original_actor)
+    assert list(critic.state_dict()) == [f"net.{i}.{p}" for i in (0, 2, 4) for p in ("weight", "bias")]
+    for name, tensor in original_actor.state_dict().items():
+        assert torch.equal(actor.state_dict()[name], tensor)
+    for name, tensor in original_critic.state_dict().items():
+        assert torch.equal(critic.net.state_dict()[name], tensor)
+
+
+def test_ddpg_with_the_thesis_cnn_trains_on_uint8_frames(tiny_image_env, tmp_path):
+    env = tiny_image_env("continuous")
+    config = Config(**td3_vtm.VARIANTS["ddpg"], trunk="ddpg", hidden_sizes=(16,), batch_size=8, learning_starts=16,
+                    buffer_capacity=64, horizon=8, threshold=None, exploration_noise=0.3, total_steps=48,
+                    log_every=24)  # fmt: skip
+    run = TD3VTM(env, config, 0)
+    assert run.replay.storage.tensors["obs"].dtype == torch.uint8  # frames, not float32
+    assert run.replay.storage.tensors["next_obs"].dtype == torch.uint8
+    conv = [m for m in run.actor if isinstance(m, torch.nn.Conv2d)]
+    assert [(c.out_channels, c.kernel_size[0], c.stride[0]) for c in conv] == [(32, 7, 3), (64, 3, 2), (64, 3, 1)]
+    assert run.critics[0].encoder is not None and run.critics[0].net[0].in_features == 512 + 2
+    initial = copy.deepcopy(run.critics[0].encoder.state_dict())
+    while run.transitions < config.total_transitions:
+        run.iteration()
+    assert run.updates > 0
+    assert not torch.equal(run.critics[0].encoder.state_dict()["1.weight"], initial["1.weight"])
+    sample = run.replay.sample(4, torch.Generator().manual_seed(0))
+    assert sample.data["obs"].dtype == torch.float32 and float(sample.data["obs"].max()) == 1.0
+    policy = run.policy()
+    save_policy(policy, tmp_path / "actor.pt")
+    loaded = load_policy(tmp_path / "actor.pt")
+    obs = env.reset()
+    assert loaded.trunk == "ddpg" and torch.equal(loaded.act(obs, env, None), policy.act(obs, env, None))
+    assert policy.act(obs, env, None).shape == (2, 2)
+
+
+def test_a_cnn_trunk_needs_image_observations(three_class_tracks):
+    with pytest.raises(ValueError, match="needs an env that declares \\(C, H, W\\) observations"):
+        make_run(three_class_tracks, trunk="ddpg")
+    with pytest.raises(ValueError, match="trunk must be"):
+        Config(trunk="vit")
