@@ -12,10 +12,15 @@ learning curve), its wall time and, for ``detection``, the detector's counts; a 
 never redone. The report (:mod:`benchmarks.reporting.thesis_report`) then builds the tables beside the
 thesis's numbers, the figures and the claims.
 
-Profiles: ``smoke`` (CI: one seed, a few hundred steps, one cell per table plus one detection and
-one pixel run), ``quick`` (every runnable cell, 2 seeds, 5,120 steps = 40 episodes, 64x64 frames;
-under 30 minutes on 2 cores), ``paper`` (the thesis's 5 seeds 1, 2, 4, 8, 10, 1e5 steps as its
-code's scripts and published curves support, PPO continuous 5e5, 256x256 frames).
+Profiles: ``smoke`` (CI: one seed, a few hundred steps, one cell per table plus one detection run
+and two pixel runs, DQN's and PPO's, on 40x40 frames), ``quick`` (every cell, 2 seeds, 5,120 steps
+= 40 episodes, 64x64 frames; the pixel cells fewer steps, ``Profile.pixel_steps``: DQN 1,280, DDPG
+640, PPO 1,280, so that the study fits 30 minutes on 2 cores: about 41 CPU-minutes, estimated from
+CPU time per step measured under load on 2026-12-17, 20 minutes with its two workers), ``paper``
+(the thesis's 5 seeds 1, 2, 4, 8, 10, 1e5 steps as its code's scripts and published curves support,
+PPO continuous 5e5, 256x256 frames, a pixel replay of 20,000 transitions). DQN and DDPG update
+from the same warm-up in every cell of a table (:func:`~benchmarks.thesis_study.warmup`). Runs
+train in parallel processes (``--workers``, default one per core; smoke: 1), each single-threaded.
 """
 
 from __future__ import annotations
@@ -23,12 +28,16 @@ from __future__ import annotations
 import argparse
 import fnmatch
 import json
+import multiprocessing
+import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from aorbench.errors import AorError, cli_entry
 from aorbench.gym_bridge import GymVecEnv
@@ -41,18 +50,27 @@ from benchmarks.thesis_study import (
     Profile,
     all_cells,
     budget,
+    warmup,
 )
 
 
-def train_cell(cell: Cell, env: GymVecEnv, steps: int, seed: int):
-    """Train the cell's method (the thesis's settings, :data:`INTERPRETATIONS`) on ``env``."""
+def train_cell(
+    cell: Cell, env: GymVecEnv, steps: int, seed: int, pixel_buffer: int = 1_000_000, warm: int | None = None
+):
+    """Train the cell's method (the thesis's settings, :data:`INTERPRETATIONS`) on ``env``: a pixel
+    cell's replay holds at most ``pixel_buffer`` transitions, DQN and DDPG update from ``warm``
+    stored transitions on (default: a quarter of ``steps``, at most 1,000; a profile passes
+    :func:`~benchmarks.thesis_study.warmup`)."""
     record = TrainingRecord()
+    pixels = cell.observation == "pixels"
+    capacity = min(1_000_000, pixel_buffer) if pixels else 1_000_000
     if cell.algo == "dqn":
         from methods import dql
 
-        warm = min(1_000, max(steps // 4, 32))
+        warm = min(1_000, max(steps // 4, 32)) if warm is None else warm
         config = dql.Config(
             hidden_sizes=(64, 32, 16),
+            trunk="nature" if pixels else "mlp",
             gamma=0.95,
             horizon=env.horizon,
             num_envs=env.num_envs,
@@ -67,7 +85,7 @@ def train_cell(cell: Cell, env: GymVecEnv, steps: int, seed: int):
             optimizer_kind="adam",
             weight_decay=0.0,
             loss="mse",
-            buffer_capacity=max(min(1_000_000, steps), warm),
+            buffer_capacity=max(min(capacity, steps), warm),
             learning_starts=warm,
             target_update_every=128,
             bootstrap_at_horizon=True,
@@ -77,16 +95,18 @@ def train_cell(cell: Cell, env: GymVecEnv, steps: int, seed: int):
     if cell.algo == "ddpg":
         from methods import td3_vtm
 
+        warm = min(1_000, max(steps // 4, 64)) if warm is None else warm
         config = td3_vtm.Config(
             **td3_vtm.VARIANTS["ddpg"],
             hidden_sizes=(400, 300),
+            trunk="ddpg" if pixels else "mlp",
             gamma=0.99,
             batch_size=64,
             actor_lr=1e-4,
             critic_lr=1e-3,
             tau=1e-3,
-            buffer_capacity=max(min(1_000_000, steps), 64),
-            learning_starts=min(1_000, max(steps // 4, 64)),
+            buffer_capacity=max(min(capacity, steps), 64),
+            learning_starts=warm,
             exploration_noise=0.2 * env.action_high,
             horizon=env.horizon,
             threshold=None,
@@ -124,6 +144,9 @@ def num_copies(cell: Cell) -> int:
 def run_cell(cell: Cell, profile: Profile, seed: int) -> dict[str, Any]:
     """One training run; its episodes, wall time and detection counts."""
     set_threads(1)
+    # PPO's rollout samples its actions from torch's global generator: seeded per run, a run's
+    # numbers do not depend on what the process ran before it (serial or in a worker).
+    torch.manual_seed(seed)
     steps = budget(cell, profile)
     reacher = ReacherConfig(
         observation=cell.observation,
@@ -133,7 +156,7 @@ def run_cell(cell: Cell, profile: Profile, seed: int) -> dict[str, Any]:
     )
     env = GymVecEnv(lambda: make_reacher(reacher), num_envs=num_copies(cell), seed=seed)
     start = time.perf_counter()
-    train_cell(cell, env, steps, seed)
+    train_cell(cell, env, steps, seed, profile.pixel_buffer, warmup(cell, profile))
     wall = time.perf_counter() - start
     row: dict[str, Any] = {
         "cell": cell.name,
@@ -167,9 +190,26 @@ def _find(env, kind):
     return None
 
 
-def run_study(profile_name: str, out: Path, report_dir: Path, only: str | None = None) -> int:
-    """Train the profile's cells (``only``: comma-separated shell patterns of cell names), then
-    build the report from every run stored for the profile."""
+def _train_and_store(cell: Cell, profile: Profile, seed: int, runs: Path) -> dict[str, Any]:
+    """One run, written atomically to ``runs``; its row."""
+    row = run_cell(cell, profile, seed)
+    path = runs / f"{cell.name}-seed{seed}.json"
+    staging = path.with_suffix(".tmp")
+    staging.write_text(json.dumps(row))
+    staging.replace(path)
+    return row
+
+
+def _report(row: dict[str, Any]) -> None:
+    print(f"{row['cell']} seed {row['seed']}: {row['steps']} steps in {row['wall_s']:.0f} s", flush=True)
+
+
+def run_study(
+    profile_name: str, out: Path, report_dir: Path, only: str | None = None, workers: int | None = None
+) -> int:
+    """Train the profile's cells (``only``: comma-separated shell patterns of cell names) with
+    ``workers`` processes (default: the profile's, else one per CPU core), then build the report
+    from every run stored for the profile."""
     if profile_name not in PROFILES:
         raise AorError(f"unknown profile {profile_name!r} (choose from {', '.join(PROFILES)})")
     profile = PROFILES[profile_name]
@@ -188,16 +228,19 @@ def run_study(profile_name: str, out: Path, report_dir: Path, only: str | None =
         report["wall_s"] = time.perf_counter() - start
         detection_path.write_text(json.dumps(report))
         print(f"detection: {report['detection_rate']:.3f} found, mean error {report['mean_error_m'] * 1000:.2f} mm")
-    for cell in cells:
-        for seed in profile.seeds:
-            path = runs / f"{cell.name}-seed{seed}.json"
-            if path.exists():
-                continue
-            row = run_cell(cell, profile, seed)
-            staging = path.with_suffix(".tmp")
-            staging.write_text(json.dumps(row))
-            staging.replace(path)
-            print(f"{cell.name} seed {seed}: {row['steps']} steps in {row['wall_s']:.0f} s", flush=True)
+    pending = [(c, s) for c in cells for s in profile.seeds if not (runs / f"{c.name}-seed{s}.json").exists()]
+    # The costly runs first, so that the last ones to finish are short (pixels, then detection).
+    pending.sort(key=lambda run: (run[0].observation != "pixels", run[0].observation != "detection"))
+    workers = max(1, min(workers or profile.workers or os.cpu_count() or 1, len(pending) or 1))
+    if workers == 1:
+        for cell, seed in pending:
+            _report(_train_and_store(cell, profile, seed, runs))
+    else:
+        # One process per run at a time (spawned: no renderer state is inherited); every run is
+        # seeded and single-threaded, so its numbers do not depend on the number of workers.
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for done in as_completed([pool.submit(_train_and_store, c, profile, s, runs) for c, s in pending]):
+                _report(done.result())
     from benchmarks.reporting import thesis_report
 
     thesis_report.build(runs, report_dir / profile_name)
@@ -212,8 +255,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("results/thesis"))
     parser.add_argument("--report-dir", type=Path, default=Path("paper_tables/thesis"))
     parser.add_argument("--cells", help="only these cells: comma-separated patterns, e.g. 'ppo-*,dqn-feature-*'")
+    parser.add_argument("--workers", type=int, help="runs trained at once (default: smoke 1, else one per core)")
     args = parser.parse_args(argv)
-    return run_study(args.profile, args.out, args.report_dir, args.cells)
+    if args.workers is not None and args.workers < 1:
+        raise AorError(f"--workers must be >= 1, got {args.workers}")
+    return run_study(args.profile, args.out, args.report_dir, args.cells, args.workers)
 
 
 if __name__ == "__main__":

@@ -31,24 +31,28 @@ THESIS_NUMBERS: dict[tuple[str, str, int], float | None] = {
     ("6.4", "feature", 0): -32.69, ("6.4", "detection", 0): -34.99, ("6.4", "pixels", 0): None,
 }  # fmt: skip
 
-#: Cells the suite cannot run, and why (the report lists them under "not run").
-NOT_RUNNABLE: dict[tuple[str, str], str] = {
-    ("dqn", "pixels"): "the suite's DQL module builds an MLP Q network only (no CNN trunk)",
-    ("ddpg", "pixels"): "TD3-VTM's actor and critics are MLPs only (no CNN trunk)",
-}
+#: Cells the suite cannot run, and why (the report lists them under "not run"). Every cell of
+#: Tables 6.1-6.4 runs today: DQL and TD3-VTM's DDPG take a CNN trunk (``Config.trunk``).
+NOT_RUNNABLE: dict[tuple[str, str], str] = {}
 
 INTERPRETATIONS: dict[str, str] = {
     "dqn": (
         "Table 5.1: Q network 64-32-16 ReLU, gamma 0.95, replay 1e6 (capped at the run's steps), batch 32, "
         "lr 1e-4, epsilon-greedy 0.1 throughout. Unstated, chosen: Adam (the thesis's Keras stack), the MSE "
         "loss, 'target updated every epoch' read as a hard copy every episode (128 steps), updates from 1,000 "
-        "stored transitions (a quarter of the run if shorter), greedy evaluation."
+        "stored transitions (a quarter of the run if shorter), greedy evaluation. Pixels: the thesis names no "
+        "DQN CNN; the Nature-DQN CNN (Mnih et al. 2015, the thesis code's PPO trunk: 32 8x8/4, 64 4x4/2, "
+        "64 3x3/1, FC 512 ReLU) feeds the same 64-32-16 head, so the observation is the only difference "
+        "between the cells of a row; frames /255, no stacking, kept as uint8 in the replay."
     ),
     "ddpg": (
         "Table 5.3: actor 400-300 ReLU tanh, critic 400-300, gamma 0.99, replay 1e6 (capped), batch 64, actor "
         "lr 1e-4, critic 1e-3, tau 1e-3. Deviations: the critic takes the action at its input (TD3-VTM's critic), "
         "not at its second layer as the DDPG paper does; the noise is Gaussian (std 0.2 of the torque bound) "
-        "because the thesis names an OU process without its parameters and the suite's DDPG adds Gaussian noise."
+        "because the thesis names an OU process without its parameters and the suite's DDPG adds Gaussian noise. "
+        "Pixels: the thesis code's DDPG CNN (32 7x7/3, 64 3x3/2, 64 3x3/1, FC 512 ReLU), one per network (actor, "
+        "critic and their targets), then the 400-300 layers; the critic's action joins the CNN's 512 features. "
+        "Frames kept as uint8 in the replay."
     ),
     "ppo": (
         "Tables 5.5-5.8: actor 64-64 tanh (continuous, Gaussian with a state-independent learned log sigma) or "
@@ -69,7 +73,17 @@ INTERPRETATIONS: dict[str, str] = {
     ),
     "budgets": (
         "The thesis's tables say 1e6 steps; its text (pixels 'within 1e5 steps'), its code's scripts (DDPG 1e5, "
-        "PPO discrete 1e5, PPO continuous 5e5) and published curves say 1e5: the paper profile uses those."
+        "PPO discrete 1e5, PPO continuous 5e5) and published curves say 1e5: the paper profile uses those. "
+        "The quick profile gives the pixel cells fewer steps (Profile.pixel_steps: DQN 1,280, DDPG 640, PPO "
+        "1,280) so that the whole study fits 30 minutes on 2 cores: a CNN update costs 10-20x an MLP update "
+        "(measured under load, 64x64 frames: DQN 50 ms, DDPG 300 ms per update). The updates of every cell of "
+        "a table start after the same warm-up (a quarter of the table's shortest run, at most 1,000 steps), and "
+        "claims C2 and C5 compare the areas under the curves over the steps all compared cells reached."
+    ),
+    "pixel_buffer": (
+        "The thesis's replay of 1e6 transitions would hold 2e6 frames; the pixel cells of DQN and DDPG keep "
+        "at most Profile.pixel_buffer transitions (paper: 20,000, 7.9 GB of 256x256x3 uint8 frames with their "
+        "next frames; quick: every transition of the run)."
     ),
 }
 
@@ -116,6 +130,14 @@ class Profile:
     detection_resets: int
     cells: tuple[str, ...] | None = None
     """Cell names to run; None: every runnable cell."""
+    pixel_steps: dict[str, int] | None = None
+    """Algorithm -> environment steps of its ``pixels`` cells where they differ from ``steps``
+    (a CNN update costs 20-100x an MLP's: the quick profile's time limit)."""
+    pixel_buffer: int = 1_000_000
+    """Replay capacity (transitions) of the DQN and DDPG pixel cells, each an obs and a next-obs
+    uint8 frame: 1e5 transitions of 256x256x3 frames would hold 39 GB."""
+    workers: int | None = None
+    """Runs trained at once, one process each (None: one per CPU core); results do not depend on it."""
 
 
 PROFILES: dict[str, Profile] = {
@@ -124,9 +146,11 @@ PROFILES: dict[str, Profile] = {
         steps={"dqn": 256, "ddpg": 256, "ppo": 640, "ppo-continuous": 640},
         frame_size=40,
         detection_resets=20,
+        workers=1,
         cells=(
             "dqn-feature-N5",
             "dqn-detection-N5",
+            "dqn-pixels-N5",
             "ddpg-feature-continuous",
             "ppo-feature-N5",
             "ppo-feature-continuous",
@@ -138,16 +162,29 @@ PROFILES: dict[str, Profile] = {
         steps={"dqn": 5_120, "ddpg": 5_120, "ppo": 5_120, "ppo-continuous": 5_120},
         frame_size=64,
         detection_resets=1_000,
+        pixel_steps={"dqn": 1_280, "ddpg": 640, "ppo": 1_280, "ppo-continuous": 1_280},
     ),
     "paper": Profile(
         seeds=THESIS_SEEDS,
         steps={"dqn": 100_000, "ddpg": 100_000, "ppo": 100_000, "ppo-continuous": 500_000},
         frame_size=256,
         detection_resets=1_000,
+        pixel_buffer=20_000,
     ),
 }
 
 
 def budget(cell: Cell, profile: Profile) -> int:
+    """Environment steps of one run of ``cell`` (its pixel budget where the profile has one)."""
     key = "ppo-continuous" if cell.algo == "ppo" and not cell.bins else cell.algo
+    if cell.observation == "pixels" and profile.pixel_steps and key in profile.pixel_steps:
+        return profile.pixel_steps[key]
     return profile.steps[key]
+
+
+def warmup(cell: Cell, profile: Profile) -> int:
+    """Stored transitions before DQN's and DDPG's first update: a quarter of the shortest run of
+    the cell's table (at most 1,000), the same for every observation, so that the cells of a row
+    follow one protocol over the steps they share (DQN at least 32, DDPG at least 64)."""
+    shortest = min(budget(Cell(cell.table, o, cell.bins), profile) for o in OBSERVATIONS)
+    return min(1_000, max(shortest // 4, 32 if cell.algo == "dqn" else 64))

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import ablation, thesis, validation
+from benchmarks import ablation, thesis, thesis_study, validation
 from benchmarks.reporting import thesis_report
 
 
@@ -17,7 +17,7 @@ def test_both_studies_are_listed():
 
 
 def test_thesis_reacher_smoke_builds_the_report(tmp_path):
-    """One seed of a DQN, DDPG, discrete and continuous PPO cell, one detection and one pixel run."""
+    """One seed of a DQN, DDPG, discrete and continuous PPO cell, one detection and two pixel runs."""
     code = ablation.main(["thesis-reacher", "--profile", "smoke", "--out", str(tmp_path / "r"),
                           "--report-dir", str(tmp_path / "p")])  # fmt: skip
     assert code == 0
@@ -26,11 +26,15 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
     detection = runs["dqn-detection-N5"][0]["detection"]
     assert detection["steps"] >= 256 and 0 <= detection["fallbacks"] <= detection["steps"]
     assert runs["ppo-pixels-continuous"][0]["frame_size"] == 40
+    assert runs["dqn-pixels-N5"][0]["frame_size"] == 40 and runs["dqn-pixels-N5"][0]["steps"] == 256
     for rows in runs.values():
         assert len(rows[0]["episode_returns"]) == rows[0]["steps"] // 128
     report = (tmp_path / "p" / "smoke" / "report.md").read_text()
     for needle in ("Table 6.1", "Table 6.4", "-77.39", "not learned", "| C3:", "| C11:", "Detection over 20 resets"):
         assert needle in report
+    claims = {c["claim"]: c for c in json.loads((tmp_path / "p" / "smoke" / "summary.json").read_text())["claims"]}
+    assert claims["C2"]["evidence"].startswith("over the first 256 steps: pixels ")
+    assert "DQN cell pair" in claims["C3"]["evidence"] and claims["C3"]["verdict"] != "not run"
     assert (tmp_path / "p" / "smoke" / "figure-6.4.png").exists()
     # Rebuilding from the stored runs alone gives the same report.
     thesis_report.build(tmp_path / "r" / "smoke", tmp_path / "again")
@@ -97,3 +101,37 @@ def test_c7_rule_needs_a_gap_beyond_the_seeds_spread():
     assert thesis_report._feature_beats([entry(4.0, 5.0), entry(4.5, 4.0)]) == "inconclusive"
     assert thesis_report._feature_beats([entry(1.0, 5.0), entry(4.5, 4.0)]) == "fails"
     assert thesis_report._feature_beats([None, entry(4.5, 4.0)]) == "not run"
+
+
+def test_every_cell_runs_and_quick_pixel_cells_share_their_tables_warm_up():
+    assert all(cell.runnable for cell in thesis_study.all_cells()) and not thesis_study.NOT_RUNNABLE
+    quick, paper = thesis.PROFILES["quick"], thesis.PROFILES["paper"]
+    pixels, feature = thesis_study.Cell("6.1", "pixels", 7), thesis_study.Cell("6.1", "feature", 7)
+    assert thesis_study.budget(pixels, quick) == 1_280 and thesis_study.budget(feature, quick) == 5_120
+    assert thesis_study.warmup(pixels, quick) == thesis_study.warmup(feature, quick) == 320  # a quarter of 1,280
+    ddpg = [thesis_study.Cell("6.2", o, 0) for o in thesis_study.OBSERVATIONS]
+    assert {thesis_study.warmup(c, quick) for c in ddpg} == {160}
+    assert thesis_study.budget(pixels, paper) == 100_000 and thesis_study.warmup(pixels, paper) == 1_000
+
+
+def test_auc_over_the_steps_all_cells_reached():
+    def run(returns):
+        return {"steps": 128 * len(returns), "episode_steps": [128 * (i + 1) for i in range(len(returns))],
+                "episode_returns": returns}  # fmt: skip
+
+    runs = {"a": [run([-9.0, -1.0]), run([-7.0, -3.0])], "b": [run([-5.0, -5.0, 100.0, 100.0])] * 2}
+    short, long = thesis_report.common_auc(runs, ["a", "b"])
+    assert short["until"] == long["until"] == 256
+    assert short["auc"] == -5.0 and long["auc"] == -5.0  # b's later episodes do not count
+    assert thesis_report.common_auc(runs, ["a", "missing"]) == [None, None]
+
+
+def test_parallel_workers_store_the_same_runs_as_one(tmp_path):
+    cells = "ppo-feature-N5,ppo-feature-continuous"
+    for workers in ("1", "2"):
+        where = ["--out", str(tmp_path / workers), "--report-dir", str(tmp_path / f"p{workers}")]
+        assert thesis.main(["--profile", "smoke", "--cells", cells, "--workers", workers, *where]) == 0
+    one, two = (thesis_report.load_runs(tmp_path / w / "smoke") for w in ("1", "2"))
+    assert set(one) == set(two) == set(cells.split(","))
+    for name in one:
+        assert one[name][0]["episode_returns"] == two[name][0]["episode_returns"]

@@ -45,10 +45,26 @@ def converged(row: dict[str, Any], k: int) -> tuple[float, int]:
     return float(returns[-used:].mean()), used
 
 
-def auc(row: dict[str, Any]) -> float:
-    """Area under the learning curve per episode: the mean of every training episode's return."""
+def auc(row: dict[str, Any], until: int | None = None) -> float:
+    """Area under the learning curve per episode: the mean of every training episode's return
+    (``until``: of those that ended within the first ``until`` environment steps)."""
     returns = np.asarray(row["episode_returns"])
+    if until is not None:
+        returns = returns[np.asarray(row["episode_steps"], dtype=np.int64) <= until]
     return float(returns.mean()) if returns.size else float("nan")
+
+
+def common_auc(runs: dict[str, list[dict[str, Any]]], names: list[str]) -> list[dict[str, Any] | None]:
+    """AUC entries of the cells ``names`` over the steps all their runs reached (a profile may give
+    pixel cells fewer steps: comparing whole-run means would favour the longer runs)."""
+    if any(not runs.get(n) for n in names):
+        return [None] * len(names)
+    until = min(r["steps"] for n in names for r in runs[n])
+    out = []
+    for name in names:
+        mean, std, seeds = stats([auc(r, until) for r in runs[name]])
+        out.append({"auc": mean, "auc_std": std, "seeds": seeds, "until": until})
+    return out
 
 
 def stats(values: list[float]) -> tuple[float, float, int]:
@@ -210,38 +226,53 @@ def claims(summary: dict[str, dict[str, Any]], runs: dict[str, list[dict[str, An
         _order(dqn, "auc"),
         ", ".join(f"N={b}: {v['auc']:.1f}" for b, v in zip(BINS, dqn, strict=True) if v) or "-",
     )
-    pix = _get(summary, "6.1", "pixels", 5)
+    pix, feat, det = common_auc(runs, [cell_name("6.1", o, 5) for o in ("pixels", "feature", "detection")])
+    if pix is None:
+        c2 = "not run"
+        c2_evidence = NOT_RUNNABLE.get(("dqn", "pixels"), "not in this profile")
+    else:
+        verdicts = [_order([pix, other], "auc") for other in (feat, det) if other is not None]
+        c2 = next((v for v in ("not run", "fails", "inconclusive") if v in verdicts), "holds")
+        named = zip(("pixels", "feature", "detection"), (pix, feat, det), strict=True)
+        c2_evidence = f"over the first {pix['until']} steps: " + ", ".join(f"{o} {v['auc']:.1f}" for o, v in named if v)
     add(
         "C2",
         "DQN on raw pixels is more sample-efficient than on either feature vector.",
-        "AUC of pixels above feature and detection (N=5)",
-        "not run" if pix is None else _order([pix, _get(summary, "6.1", "feature", 5)], "auc"),
-        NOT_RUNNABLE[("dqn", "pixels")] if pix is None else f"pixels {pix['auc']:.1f}",
+        "AUC of pixels above feature and detection (N=5), over the steps all three reached",
+        c2,
+        c2_evidence,
     )
-    # C3: the wall-time ratio of pixel to feature runs of the same algorithm (PPO: DQN pixels not run).
-    ratios = []
-    for table in ("6.3", "6.4"):
-        for bins in BINS if table == "6.3" else (0,):
-            p, f = _get(summary, table, "pixels", bins), _get(summary, table, "feature", bins)
-            if p and f:
-                ratios.append(f["steps_per_s"] / p["steps_per_s"])
+    # C3: the wall-time ratio of pixel to feature runs: DQN's (the claim's), else PPO's.
+    ratios, source = [], "DQN"
+    for tables in (("6.1",), ("6.3", "6.4")):
+        for table in tables:
+            for bins in BINS if TABLES[table][1] == "discrete" else (0,):
+                p, f = _get(summary, table, "pixels", bins), _get(summary, table, "feature", bins)
+                if p and f:
+                    ratios.append(f["steps_per_s"] / p["steps_per_s"])
+        if ratios:
+            break
+        source = "PPO"
     ratio = float(np.mean(ratios)) if ratios else float("nan")
     frame = next((r[0].get("frame_size") for n, r in runs.items() if "pixels" in n and r), None)
     add(
         "C3",
         "Pixel runs take about 18x the wall time of feature runs.",
-        "mean ratio of steps/s, feature over pixels (PPO cells; DQN pixels not run): holds within 9x-36x",
+        "mean ratio of steps/s, feature over pixels (DQN cells, else PPO's): holds within 9x-36x",
         "not run" if not ratios else ("holds" if 9 <= ratio <= 36 else "fails"),
-        f"{ratio:.1f}x over {len(ratios)} cell pair(s), frames of {frame}x{frame}" if ratios else "-",
+        f"{ratio:.1f}x over {len(ratios)} {source} cell pair(s), frames of {frame}x{frame}" if ratios else "-",
     )
     ddpg = [_get(summary, "6.2", o) for o in OBSERVATIONS]
+    if ddpg[2]:  # pixel cells may have run fewer steps: compare over the steps all three reached
+        ddpg = common_auc(runs, [cell_name("6.2", o, 0) for o in OBSERVATIONS])
     add(
         "C5",
         "For DDPG, sample efficiency ranks feature > detection > pixels.",
-        "AUC decreases feature, detection, pixels (feature > detection alone while pixels cannot run)",
+        "AUC decreases feature, detection, pixels over the steps all three reached (feature > detection "
+        "alone while pixels are not run)",
         _order(ddpg if ddpg[2] else ddpg[:2], "auc"),
         ", ".join(f"{o}: {v['auc']:.1f}" for o, v in zip(OBSERVATIONS, ddpg, strict=True) if v)
-        + ("" if ddpg[2] else f"; pixels: {NOT_RUNNABLE[('ddpg', 'pixels')]}"),
+        + ("" if ddpg[2] else f"; pixels: {NOT_RUNNABLE.get(('ddpg', 'pixels'), 'not in this profile')}"),
     )
     ppo_d = [_get(summary, "6.3", "feature", b) for b in BINS]
     if any(v is None for v in ppo_d):
