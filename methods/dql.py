@@ -206,6 +206,12 @@ INTERPRETATIONS: dict[str, str] = {
         "The original code wraps targets beyond a track around its range; the common protocol (and the "
         "evaluation) takes the nearest available pose, so training does too (boundary='wrap' for the original)."
     ),
+    "trunk": (
+        "The original's input is the belief vector: no CNN. For image observations (the thesis's Reacher on "
+        "pixels) trunk='nature' puts Mnih et al. (2015)'s CNN (32 8x8/4, 64 4x4/2, 64 3x3/1, FC 512 ReLU) before "
+        "the hidden layers, and the replay keeps the frames as uint8, converted to float when sampled. The "
+        "default 'mlp' is the original network, unchanged."
+    ),
 }
 
 

@@ -290,6 +290,13 @@ INTERPRETATIONS: dict[str, str] = {
         "The quick profile's 1,000 updates (1e5 transitions) fill K = 1e4 and 1e5 but not 1e6; the "
         "report's fill table says so."
     ),
+    "trunk": (
+        "The paper's input is the belief vector: no CNN. For image observations (the thesis's Reacher on "
+        "pixels) trunk='ddpg' gives the actor and each critic their own copy of the thesis code's DDPG CNN "
+        "(32 7x7/3, 64 3x3/2, 64 3x3/1, FC 512 ReLU; not shared, as in that code), the critic's action joining "
+        "the CNN's 512 features; the buffer keeps the frames as uint8, converted to float when sampled. The "
+        "default 'mlp' is the paper's networks, unchanged."
+    ),
 }
 
 

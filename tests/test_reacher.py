@@ -121,3 +121,19 @@ def test_a_missing_renderer_is_one_line_naming_the_package(monkeypatch):
     with pytest.raises(AorError, match="MUJOCO_GL=osmesa-missing") as error:
         check_renderer()
     assert "\n" not in str(error.value) and "install" in str(error.value)
+
+
+def test_rendered_frames_survive_the_uint8_replay_bitwise():
+    from aorbench.replay import Frames, UniformReplay
+
+    env = GymVecEnv(lambda: make_reacher(ReacherConfig(observation="pixels", frame_size=40)), num_envs=2, seed=0)
+    frames = [env.reset().clone()]
+    for _ in range(3):
+        frames.append(env.step(torch.zeros(2, 2)).obs.clone())
+    env.close()
+    given = torch.cat(frames)
+    replay = UniformReplay(8, {"obs": Frames((env.observation_dim,)), "tag": ((), torch.int64)})
+    replay.extend({"obs": given, "tag": torch.arange(8)})
+    assert replay.storage.tensors["obs"].dtype == torch.uint8 and replay.storage.nbytes == 8 * (4800 + 8)
+    sample = replay.sample(16, torch.Generator().manual_seed(0))
+    assert torch.equal(sample.data["obs"], given[sample.data["tag"]])  # the env's float32 values, bitwise
