@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import ablation, thesis, validation
-from benchmarks.reporting import thesis_report
+from benchmarks import ablation, thesis, thesis_study, validation
+from benchmarks.reporting import thesis_claims, thesis_report
 
 
 def test_both_studies_are_listed():
@@ -17,7 +17,7 @@ def test_both_studies_are_listed():
 
 
 def test_thesis_reacher_smoke_builds_the_report(tmp_path):
-    """One seed of a DQN, DDPG, discrete and continuous PPO cell, one detection and one pixel run."""
+    """One seed of a DQN, DDPG, discrete and continuous PPO cell, one detection and two pixel runs."""
     code = ablation.main(["thesis-reacher", "--profile", "smoke", "--out", str(tmp_path / "r"),
                           "--report-dir", str(tmp_path / "p")])  # fmt: skip
     assert code == 0
@@ -26,11 +26,15 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
     detection = runs["dqn-detection-N5"][0]["detection"]
     assert detection["steps"] >= 256 and 0 <= detection["fallbacks"] <= detection["steps"]
     assert runs["ppo-pixels-continuous"][0]["frame_size"] == 40
+    assert runs["dqn-pixels-N5"][0]["frame_size"] == 40 and runs["dqn-pixels-N5"][0]["steps"] == 256
     for rows in runs.values():
         assert len(rows[0]["episode_returns"]) == rows[0]["steps"] // 128
     report = (tmp_path / "p" / "smoke" / "report.md").read_text()
     for needle in ("Table 6.1", "Table 6.4", "-77.39", "not learned", "| C3 |", "| C11 |", "Detection over 20 resets"):
         assert needle in report
+    claims = {c["claim"]: c for c in json.loads((tmp_path / "p" / "smoke" / "summary.json").read_text())["claims"]}
+    assert claims["C2"]["evidence"].startswith("over the first 256 steps: pixels ")
+    assert "DQN cell pair" in claims["C3"]["evidence"] and claims["C3"]["verdict"] != "not run"
     assert (tmp_path / "p" / "smoke" / "figure-6.4.png").exists()
     # Rebuilding from the stored runs alone gives the same report.
     thesis_report.build(tmp_path / "r" / "smoke", tmp_path / "again")
@@ -91,3 +95,43 @@ def test_validation_smoke_on_reacher_v5_for_every_algorithm(tmp_path):
         )
     dqn = json.loads((tmp_path / "reacher-dqn-ours-smoke-seed0.json").read_text())
     assert dqn["steps"] == 400 and len(dqn["curve_returns"]) == 400 // 50  # Reacher-v5's 50-step episodes
+
+
+def test_every_cell_runs_and_quick_pixel_cells_share_their_tables_warm_up():
+    assert all(cell.runnable for cell in thesis_study.all_cells()) and not thesis_study.NOT_RUNNABLE
+    quick, paper = thesis.PROFILES["quick"], thesis.PROFILES["paper"]
+    pixels, feature = thesis_study.Cell("6.1", "pixels", 7), thesis_study.Cell("6.1", "feature", 7)
+    assert thesis_study.budget(pixels, quick) == 1_280 and thesis_study.budget(feature, quick) == 5_120
+    assert thesis_study.warmup(pixels, quick) == thesis_study.warmup(feature, quick) == 320  # a quarter of 1,280
+    ddpg = [thesis_study.Cell("6.2", o, 0) for o in thesis_study.OBSERVATIONS]
+    assert {thesis_study.warmup(c, quick) for c in ddpg} == {160}
+    assert thesis_study.budget(pixels, paper) == 100_000 and thesis_study.warmup(pixels, paper) == 1_000
+
+
+def test_auc_over_the_steps_all_cells_reached():
+    def run(seed, returns):
+        return {"seed": seed, "steps": 128 * len(returns), "wall_s": 1.0, "episode_returns": returns,
+                "episode_steps": [128 * (i + 1) for i in range(len(returns))]}  # fmt: skip
+
+    short, long = "dqn-pixels-N5", "dqn-feature-N5"  # both of Table 6.1
+    tables = thesis_claims.ThesisTables(
+        {short: [run(1, [-9.0, -1.0]), run(2, [-7.0, -3.0])], long: [run(1, [-5.0, -5.0, 100.0, 100.0])] * 2}
+    )
+    assert tables.common_steps("6.1") == 256
+    groups = {o: thesis_claims.cell_group(thesis_study.Cell("6.1", o, 5)) for o in ("pixels", "feature")}
+    for group in groups.values():
+        values, _ = thesis_claims.COMMON_AUC.per_seed(tables, group, "reacher", 0)
+        assert values.tolist() == [-5.0, -5.0]  # the long cell's later episodes do not count
+    whole, _ = thesis_claims.AUC.per_seed(tables, groups["feature"], "reacher", 0)
+    assert whole.tolist() == [47.5, 47.5]
+
+
+def test_parallel_workers_store_the_same_runs_as_one(tmp_path):
+    cells = "ppo-feature-N5,ppo-feature-continuous"
+    for workers in ("1", "2"):
+        where = ["--out", str(tmp_path / workers), "--report-dir", str(tmp_path / f"p{workers}")]
+        assert thesis.main(["--profile", "smoke", "--cells", cells, "--workers", workers, *where]) == 0
+    one, two = (thesis_report.load_runs(tmp_path / w / "smoke") for w in ("1", "2"))
+    assert set(one) == set(two) == set(cells.split(","))
+    for name in one:
+        assert one[name][0]["episode_returns"] == two[name][0]["episode_returns"]

@@ -110,6 +110,12 @@ class ThesisTables:
     def table_of(self, group: Group) -> str:
         return self.cells[group.variant].table
 
+    def common_steps(self, table: str) -> int:
+        """The fewest environment steps of any stored run of the table (a profile may give its pixel
+        cells fewer steps than the others)."""
+        steps = [row["steps"] for name, rows in self.runs.items() if self.cells[name].table == table for row in rows]
+        return min(steps) if steps else 0
+
     def threshold(self, table: str) -> float:
         """The midpoint between the mean first-10 running mean of the table's runs and the best
         running mean any of them reached (pooled over the table's cells)."""
@@ -174,6 +180,22 @@ class AreaUnderCurve(EpisodeStatistic):
 
 
 @dataclass(frozen=True)
+class AreaUnderCommonCurve(EpisodeStatistic):
+    """The mean return of the training episodes that ended within the table's common steps
+    (:meth:`ThesisTables.common_steps`): cells trained for different numbers of steps are compared
+    over the steps all of them reached (a whole-run mean would favour the longer runs, whose later
+    episodes are better)."""
+
+    def describe(self) -> str:
+        return "area under the learning curve over the steps every cell of the table reached"
+
+    def value(self, tables, group, row, returns) -> float:
+        until = tables.common_steps(tables.table_of(group))
+        ended = np.asarray(row["episode_steps"], dtype=np.int64) <= until
+        return float(returns[ended].mean()) if ended.any() else math.nan
+
+
+@dataclass(frozen=True)
 class ConvergedReturn(EpisodeStatistic):
     """The thesis's converged value: the mean of the last K training-episode returns, K of the cell's table."""
 
@@ -233,6 +255,10 @@ SPEED = BudgetLeftAtThreshold()
 CONVERGED = ConvergedReturn()
 SAMPLE_EFFICIENCY = (AUC, SPEED)
 """The area under the curve decides; the budget left at the threshold is shown beside it."""
+COMMON_AUC = AreaUnderCommonCurve()
+ACROSS_BUDGETS = (COMMON_AUC, SPEED)
+"""Sample efficiency of cells that may have different budgets (pixels against the vectors, C2 and C5):
+the area over the steps all of them reached decides."""
 
 
 # The claims ---------------------------------------------------------------------------------------
@@ -302,7 +328,7 @@ def _claim_specs() -> list[tuple[str, str, str, list[Comparison], tuple[Statisti
             "Thesis Fig. 6.1",
             "DQN on raw pixels is more sample-efficient than on either feature vector",
             [greater(g(dqn[("pixels", b)]), g(dqn[(o, b)])) for b in BINS for o in ("feature", "detection")],
-            SAMPLE_EFFICIENCY,
+            ACROSS_BUDGETS,
             1,
         ),
         (
@@ -327,7 +353,7 @@ def _claim_specs() -> list[tuple[str, str, str, list[Comparison], tuple[Statisti
             "Thesis Fig. 6.2",
             "For DDPG, sample efficiency ranks feature > detection > pixels",
             [greater(g(ddpg["feature"]), g(ddpg["detection"])), greater(g(ddpg["detection"]), g(ddpg["pixels"]))],
-            SAMPLE_EFFICIENCY,
+            ACROSS_BUDGETS,
             1,
         ),
         (
