@@ -44,7 +44,8 @@ def test_finished_runs_are_done_and_time_the_rest(tmp_path):
     steps = by_name["ppo-pixels-continuous"].steps
     assert by_name["ppo-pixels-continuous"].seconds == pytest.approx(0.1 * (40 / 64) ** 2 * steps)
     line = plan.lines()[0]
-    assert line.startswith("thesis-reacher: 1 done, 5 to do (est. ") and "never timed here" in line
+    to_do = len(PROFILES["smoke"].cells) * len(PROFILES["smoke"].seeds) - 1
+    assert line.startswith(f"thesis-reacher: 1 done, {to_do} to do (est. ") and "never timed here" in line
 
 
 def test_an_unknown_profile_is_one_line():

@@ -9,6 +9,7 @@ import pytest
 
 from benchmarks import ablation, thesis, thesis_study, validation
 from benchmarks.reporting import thesis_claims, thesis_report
+from benchmarks.reporting.stats import Verdict
 
 
 def test_both_studies_are_listed():
@@ -32,9 +33,13 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
     report = (tmp_path / "p" / "smoke" / "report.md").read_text()
     for needle in ("Table 6.1", "Table 6.4", "-77.39", "not learned", "| C3 |", "| C11 |", "Detection over 20 resets"):
         assert needle in report
-    claims = {c["claim"]: c for c in json.loads((tmp_path / "p" / "smoke" / "summary.json").read_text())["claims"]}
-    assert claims["C2"]["evidence"].startswith("over the first 256 steps: pixels ")
-    assert "DQN cell pair" in claims["C3"]["evidence"] and claims["C3"]["verdict"] != "not run"
+    # The DQN pixel run gives C2's statistic (C2 and C3 compare every N, which smoke does not run).
+    tables = thesis_claims.ThesisTables(runs)
+    pixels = thesis_claims.cell_group(thesis_study.Cell("6.1", "pixels", 5))
+    values, missing = thesis_claims.COMMON_AUC.per_seed(tables, pixels, "reacher", 0)
+    assert missing is None and values.size == 1 and np.isfinite(values).all()
+    results = {result.claim.id: result for result in thesis_claims.evaluate(runs)}
+    assert results["C2"].verdict is Verdict.NOT_RUN and results["C1"].verdict is Verdict.NOT_RUN
     assert (tmp_path / "p" / "smoke" / "figure-6.4.png").exists()
     # Rebuilding from the stored runs alone gives the same report.
     thesis_report.build(tmp_path / "r" / "smoke", tmp_path / "again")
