@@ -353,6 +353,12 @@ def linear_decay_std(iteration: float, config: Config) -> float:
     return (config.ildde_sigma_final - config.ildde_sigma_0) / config.ildde_T_L * t + config.ildde_sigma_0
 
 
+def take(batch: dict[str, torch.Tensor], index: torch.Tensor, names: tuple[str, ...]) -> dict[str, torch.Tensor]:
+    """The rows ``index`` of ``batch``'s tensors ``names`` (index_select: the same rows as
+    ``tensor[index]``, 2-3x faster for a row gather on the CPU)."""
+    return {name: batch[name].index_select(0, index) for name in names}
+
+
 # Networks ------------------------------------------------------------------------------------------
 def make_mean_net(obs_dim: int, hidden_size: int, action_scale: float) -> nn.Sequential:
     """mu(s; theta): obs-1024-1, ReLU, tanh x 512 (sec. 5.1)."""
@@ -495,11 +501,12 @@ class PPODE:
         stats = []
         for _ in range(config.policy_epochs):
             for index in minibatches(batch["obs"].shape[0], config.minibatch_size, self.generator):
-                mean, std = self.distribution(batch["obs"][index])
-                log_ratio = gaussian_log_prob(batch["actions"][index], mean, std) - batch["log_probs"][index]
+                minibatch = take(batch, index, ("obs", "actions", "log_probs", "advantages"))
+                mean, std = self.distribution(minibatch["obs"])
+                log_ratio = gaussian_log_prob(minibatch["actions"], mean, std) - minibatch["log_probs"]
                 ratio = log_ratio.exp()  # kappa(theta) = pi_theta / pi_theta_old
                 entropy = gaussian_entropy(std)
-                loss = policy_loss(ratio, batch["advantages"][index], entropy, c, config.clip_eps)
+                loss = policy_loss(ratio, minibatch["advantages"], entropy, c, config.clip_eps)
                 self.policy_optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.policy_optimizer.step()
@@ -516,8 +523,9 @@ class PPODE:
         losses = []
         for _ in range(config.value_epochs):
             for index in minibatches(batch["obs"].shape[0], config.minibatch_size, self.generator):
-                values = mixed_forward(self.value_net, batch["obs"][index], config.precision).squeeze(-1)
-                loss = (batch["targets"][index] - values).pow(2).mean()
+                minibatch = take(batch, index, ("obs", "targets"))
+                values = mixed_forward(self.value_net, minibatch["obs"], config.precision).squeeze(-1)
+                loss = (minibatch["targets"] - values).pow(2).mean()
                 self.value_optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.value_optimizer.step()

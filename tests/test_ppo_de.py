@@ -217,6 +217,40 @@ def test_ratio_is_one_before_the_first_update(small_synth, precision):
     assert torch.allclose(ratio, torch.ones_like(ratio), atol=1e-5)
 
 
+def test_minibatch_gathers_leave_the_updates_bitwise_as_before(small_synth):
+    """The updates gather minibatches with index_select (faster on the CPU); the same iteration with
+    plain indexing, batch[name][index] (the code before), must give bitwise the same networks."""
+    tracks = TrackSet.from_dataset(small_synth, "left", "train")
+    fast, plain = make_run(tracks, seed=5), make_run(tracks, seed=5)
+
+    def plain_update_policy(batch, c):
+        for index in ppo_de.minibatches(batch["obs"].shape[0], plain.config.minibatch_size, plain.generator):
+            mean, std = plain.distribution(batch["obs"][index])
+            ratio = (gaussian_log_prob(batch["actions"][index], mean, std) - batch["log_probs"][index]).exp()
+            loss = policy_loss(ratio, batch["advantages"][index], gaussian_entropy(std), c, plain.config.clip_eps)
+            plain.policy_optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            plain.policy_optimizer.step()
+        return {}
+
+    def plain_update_value(batch):
+        for _ in range(plain.config.value_epochs):
+            for index in ppo_de.minibatches(batch["obs"].shape[0], plain.config.minibatch_size, plain.generator):
+                loss = (batch["targets"][index] - plain.value_net(batch["obs"][index]).squeeze(-1)).pow(2).mean()
+                plain.value_optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                plain.value_optimizer.step()
+        return 0.0
+
+    plain.update_policy, plain.update_value = plain_update_policy, plain_update_value
+    for _ in range(2):
+        fast.iteration()
+        plain.iteration()
+    for name in ("mean_net", "std_net", "value_net"):
+        fast_weights, plain_weights = getattr(fast, name).state_dict(), getattr(plain, name).state_dict()
+        assert all(torch.equal(fast_weights[key], plain_weights[key]) for key in fast_weights)
+
+
 @pytest.mark.parametrize("precision", ["fp32", "bf16"])
 def test_two_runs_with_one_seed_are_identical(small_synth, precision):
     tracks = TrackSet.from_dataset(small_synth, "left", "train")

@@ -206,3 +206,15 @@ def test_single_use_replay_refuses_to_drop_unused_transitions():
         buffer.extend(rows([3, 4]))
     with pytest.raises(ValueError):
         buffer.sample(4)
+
+
+def test_sampled_rows_are_the_stored_rows_of_the_sampled_indices():
+    """Storage reads with index_select: the same rows as plain indexing, repeats included."""
+    buffer = UniformReplay(50, {"obs": ((7,), torch.float32), "action": ((), torch.int64)})
+    generator = torch.Generator().manual_seed(0)
+    stored = {"obs": torch.rand(40, 7, generator=generator), "action": torch.arange(40)}
+    buffer.extend(stored)
+    sample = buffer.sample(200, generator)  # 200 draws of 40 rows: repeats
+    assert sample.indices.unique().numel() < 200
+    for name, rows in stored.items():
+        assert torch.equal(sample.data[name], rows[sample.indices])

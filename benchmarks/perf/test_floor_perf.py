@@ -7,7 +7,9 @@ gathers, no losses of the paper's equations, no statistics). The floor runs on c
 method's own networks and optimisers. The step is the method's own code, unchanged. The two
 alternate round by round in one test, so that a load that moves over time (a shared machine) hits
 both alike; ``extra_info`` and ``results/bench/floor_ratios.csv`` hold the ratio step / floor
-(the ratio of their medians over the rounds; also of their sums and minimums). Goal: <= 1.15.
+(``ratio``: of their median wall times over the rounds; also of their sums and minimums, and
+``cpu_ratio`` of their median thread CPU times, which a shared machine's load moves less). Goal:
+``ratio`` <= 1.15.
 
 - PPO-DE, one iteration of Algorithm 1 at the paper's sizes (N = 128, T = 12, 136-1024-1, K_A = 1,
   K_C = 10, M = 128): 12 x (mu and sigma forward on 128 states) in the rollout, V forward on the
@@ -174,26 +176,27 @@ def write_ratio(method: str, row: dict[str, float | str]) -> None:
 
 def paired(benchmark, method: str, step: Callable[[], None], floor: Callable[[], None], unit: str) -> None:
     """Benchmark ``step`` and ``floor`` alternately; record step / floor in extra_info and the CSV."""
-    seconds: dict[str, list[float]] = {"step": [], "floor": []}
+    wall: dict[str, list[float]] = {"step": [], "floor": []}
+    cpu: dict[str, list[float]] = {"step": [], "floor": []}  # this thread's CPU time: less load-dependent
 
     def both() -> None:
-        start = time.perf_counter()
-        step()
-        middle = time.perf_counter()
-        floor()
-        seconds["step"].append(middle - start)
-        seconds["floor"].append(time.perf_counter() - middle)
+        for name, work in (("step", step), ("floor", floor)):
+            start, start_cpu = time.perf_counter(), time.thread_time()
+            work()
+            wall[name].append(time.perf_counter() - start)
+            cpu[name].append(time.thread_time() - start_cpu)
 
     benchmark.pedantic(both, rounds=ROUNDS[method], warmup_rounds=2)
-    step_s, floor_s = seconds["step"][2:] or seconds["step"], seconds["floor"][2:] or seconds["floor"]
-    ratio = statistics.median(step_s) / statistics.median(floor_s)
+    step_s, floor_s = wall["step"][2:], wall["floor"][2:]  # without the warm-up rounds
+    step_cpu, floor_cpu = cpu["step"][2:], cpu["floor"][2:]
     row = {
         "unit": unit,
         "step_ms": round(1e3 * statistics.median(step_s), 3),
         "floor_ms": round(1e3 * statistics.median(floor_s), 3),
-        "ratio": round(ratio, 3),
+        "ratio": round(statistics.median(step_s) / statistics.median(floor_s), 3),
         "ratio_of_sums": round(sum(step_s) / sum(floor_s), 3),
         "ratio_of_minimums": round(min(step_s) / min(floor_s), 3),
+        "cpu_ratio": round(statistics.median(step_cpu) / statistics.median(floor_cpu), 3),
         "rounds": len(step_s),
         "goal": GOAL,
     }
