@@ -57,6 +57,29 @@ PRECISIONS = ("fp32", "bf16")
 """Precisions of a network method's training arithmetic (the ``precision`` config field)."""
 
 
+BF16_CPU_FLAGS = ("amx_bf16", "avx512_bf16")
+"""The /proc/cpuinfo flags of CPU units that run bf16 products natively (Intel AMX, AVX512-BF16)."""
+
+
+def bf16_matrix_units(cpuinfo: str = "/proc/cpuinfo") -> tuple[str, ...]:
+    """Which of :data:`BF16_CPU_FLAGS` this CPU has (empty: bf16 autocast will not pay here).
+
+    Only a detection: the grid does not switch precision by itself. Measured 2026-12-17 on an AMD
+    EPYC with AVX2 only (neither flag; benchmarks/perf/test_precision_perf.py), a 136-1024-1
+    forward and backward at batch 128 was ~13x slower in bf16 autocast than in fp32, the
+    137-512-512-1 critic ~30x slower; on a Xeon with AMX, 1.1-1.6x faster (see that file).
+    """
+    try:
+        with open(cpuinfo) as handle:
+            for line in handle:
+                if line.startswith("flags"):
+                    flags = set(line.split(":", 1)[1].split())
+                    return tuple(flag for flag in BF16_CPU_FLAGS if flag in flags)
+    except OSError:
+        pass
+    return ()
+
+
 def autocast(precision: str):
     """Network arithmetic in ``precision``: "fp32" (default) or "bf16" autocast on the CPU.
 

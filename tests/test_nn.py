@@ -6,7 +6,7 @@ import pytest
 import torch
 from torch import nn
 
-from aorbench.nn import Scale, mixed_forward, mlp
+from aorbench.nn import Scale, bf16_matrix_units, mixed_forward, mlp
 
 
 def network() -> nn.Sequential:
@@ -47,3 +47,12 @@ def test_the_output_layer_stays_fp32():
 def test_unknown_precision_is_refused():
     with pytest.raises(ValueError, match="precision must be"):
         mixed_forward(network(), torch.rand(2, 136), "fp16")
+
+
+def test_bf16_matrix_units_are_read_from_the_cpu_flags(tmp_path):
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text("processor\t: 0\nflags\t\t: fpu avx2 fma amx_tile amx_bf16\n")
+    assert bf16_matrix_units(str(cpuinfo)) == ("amx_bf16",)
+    cpuinfo.write_text("processor\t: 0\nflags\t\t: fpu avx2 fma\n")
+    assert bf16_matrix_units(str(cpuinfo)) == ()
+    assert bf16_matrix_units(str(tmp_path / "missing")) == ()

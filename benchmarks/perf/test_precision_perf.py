@@ -6,7 +6,9 @@ whether this one does. The methods' own steps in both precisions are in test_td3
 
 Measured (one thread, idle, medians):
 
-- AMD EPYC (neither unit): bf16 about 10x slower than fp32.
+- AMD EPYC (neither unit): bf16 about 10x slower than fp32. Again 2026-12-17 on a 2-core AMD
+  EPYC with AVX2 only, under load (minimum times): 136-1024-1 2.5 ms fp32, 33 ms bf16 (13x
+  slower); 137-512-512-1 5.7 ms fp32, 178 ms bf16 (31x slower).
 - Intel Xeon with AMX: a bare 128 x 512 x 512 product 420 us fp32, 101 us bf16 (4.2x), but a
   512 x 512 Linear under autocast only 1.65x faster (it casts input, weight and bias on every
   call: 45 us per 512 x 512 weight). Forward and backward: 137-512-512-1 critic 3.3 -> 2.1 ms,
@@ -21,18 +23,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from aorbench.nn import autocast, mlp
-
-
-def cpu_flags() -> set[str]:
-    try:
-        with open("/proc/cpuinfo") as handle:
-            for line in handle:
-                if line.startswith("flags"):
-                    return set(line.split(":", 1)[1].split())
-    except OSError:
-        pass
-    return set()
+from aorbench.nn import autocast, bf16_matrix_units, mlp
 
 
 @pytest.mark.parametrize("precision", ["fp32", "bf16"])
@@ -49,6 +40,6 @@ def test_forward_backward(benchmark, precision, sizes):
         loss.backward()
 
     benchmark(forward_backward)
-    flags = cpu_flags()
-    benchmark.extra_info["amx_bf16"] = "amx_bf16" in flags
-    benchmark.extra_info["avx512_bf16"] = "avx512_bf16" in flags
+    units = bf16_matrix_units()
+    benchmark.extra_info["amx_bf16"] = "amx_bf16" in units
+    benchmark.extra_info["avx512_bf16"] = "avx512_bf16" in units
