@@ -20,6 +20,12 @@ both alike; ``extra_info`` and ``results/bench/floor_ratios.csv`` hold the ratio
   behaviour actor on one state, the target actor and both target critics forward on 128, both
   critics forward and backward, Adam; every second step the actor through critic 1 forward and
   backward (gradients for the actor only), Adam, and the two soft target updates.
+- DQL, iterations of its loop at the original's sizes (128 episodes, 136-512-512-10, minibatch
+  128, SGD with momentum): Q forward on the 128 states (epsilon-greedy), the target network
+  forward on 128, Q forward and backward on 128, the SGD step, the target copy every 200
+  iterations. DQL's loop lives inside ``dql.train``, so its step is the difference of an 80- and a
+  20-iteration ``train`` (the set-up, e.g. the 100k-row buffer, cancels), 60 iterations of which
+  all update (the first 10, before 1,280 transitions are stored, are in both).
 """
 
 from __future__ import annotations
@@ -37,12 +43,14 @@ import torch
 from aorbench.config import replace_checked
 from aorbench.env import ViewpointPlanningVecEnv
 from aorbench.nn import adam, set_threads, soft_update
+from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
 from data.registry import load_dataset
-from methods import ppo_de, td3_vtm
+from methods import dql, ppo_de, td3_vtm
 
 RATIOS_CSV = Path("results/bench/floor_ratios.csv")
-ROUNDS = {"ppo_de": 20, "td3_vtm": 150}
+ROUNDS = {"ppo_de": 20, "td3_vtm": 150, "dql": 5}
+DQL_ITERATIONS = (20, 80)  # the two lengths of dql.train whose difference is the step
 GOAL = 1.15
 
 
@@ -126,6 +134,37 @@ class TD3VTMFloor:
         soft_update(self.actor_target, self.actor, self.tau)
 
 
+class DQLFloor:
+    """The network passes and SGD steps of ``iterations`` iterations of DQL's loop (after warm-up)."""
+
+    def __init__(self, env: ViewpointPlanningVecEnv, config: dql.Config, iterations: int) -> None:
+        self.q_net = dql.make_q_network(env.observation_dim, config.hidden_sizes, env.n_actions)
+        self.target_net = copy.deepcopy(self.q_net).requires_grad_(False)
+        self.optimizer = torch.optim.SGD(
+            self.q_net.parameters(),
+            lr=config.lr,
+            momentum=config.momentum,
+            dampening=config.momentum_dampening,
+            weight_decay=config.weight_decay,
+        )
+        generator = torch.Generator().manual_seed(1)
+        self.obs = torch.rand(config.num_envs, env.observation_dim, generator=generator)
+        self.batch = torch.rand(config.batch_size, env.observation_dim, generator=generator)
+        self.iterations, self.target_update_every = iterations, config.target_update_every
+
+    def __call__(self) -> None:
+        for iteration in range(1, self.iterations + 1):
+            with torch.no_grad():
+                self.q_net(self.obs)  # epsilon-greedy moves of the 128 episodes
+                self.target_net(self.batch)  # TD targets
+            loss = self.q_net(self.batch).sum()
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            if iteration % self.target_update_every == 0:
+                self.target_net.load_state_dict(self.q_net.state_dict())
+
+
 # Runs at the paper's sizes -------------------------------------------------------------------------
 def ppo_de_run(tracks: TrackSet) -> ppo_de.PPODE:
     config = ppo_de.Config()
@@ -174,17 +213,21 @@ def write_ratio(method: str, row: dict[str, float | str]) -> None:
         writer.writerows(rows[name] for name in sorted(rows))
 
 
-def paired(benchmark, method: str, step: Callable[[], None], floor: Callable[[], None], unit: str) -> None:
-    """Benchmark ``step`` and ``floor`` alternately; record step / floor in extra_info and the CSV."""
+def paired(
+    benchmark, method: str, step: Callable[[], tuple[float, float] | None], floor: Callable[[], None], unit: str
+) -> None:
+    """Benchmark ``step`` and ``floor`` alternately; record step / floor in extra_info and the CSV.
+    A ``step`` that returns (wall, CPU) seconds is timed by what it returns (DQL's difference)."""
     wall: dict[str, list[float]] = {"step": [], "floor": []}
     cpu: dict[str, list[float]] = {"step": [], "floor": []}  # this thread's CPU time: less load-dependent
 
     def both() -> None:
         for name, work in (("step", step), ("floor", floor)):
             start, start_cpu = time.perf_counter(), time.thread_time()
-            work()
-            wall[name].append(time.perf_counter() - start)
-            cpu[name].append(time.thread_time() - start_cpu)
+            own = work()  # a step may time itself: (wall, CPU) seconds
+            wall_s, cpu_s = own if own is not None else (time.perf_counter() - start, time.thread_time() - start_cpu)
+            wall[name].append(wall_s)
+            cpu[name].append(cpu_s)
 
     benchmark.pedantic(both, rounds=ROUNDS[method], warmup_rounds=2)
     step_s, floor_s = wall["step"][2:], wall["floor"][2:]  # without the warm-up rounds
@@ -218,3 +261,24 @@ def test_td3_vtm_steps_over_their_floor(benchmark, synth_train):
     floor = TD3VTMFloor(run)
     floor()
     paired(benchmark, "td3_vtm", td3_vtm_two_steps(run), floor, "two steps of Algorithm 1 (one actor update)")
+
+
+@pytest.mark.benchmark(group="floor-dql")
+def test_dql_iterations_over_their_floor(benchmark, synth_train):
+    config = dql.Config()
+    spec = dql.training_env(config)
+    env = ViewpointPlanningVecEnv(synth_train, spec.env, spec.num_envs, seed=0)
+    short, long = DQL_ITERATIONS
+
+    def difference() -> tuple[float, float]:
+        """(wall, CPU) seconds of a ``long`` minus a ``short`` training: ``long - short`` iterations."""
+        times = []
+        for iterations in (short, long):
+            start, start_cpu = time.perf_counter(), time.thread_time()
+            dql.train(env, replace_checked(config, {"iterations": iterations}), 0, TrainingRecord())
+            times.append((time.perf_counter() - start, time.thread_time() - start_cpu))
+        return times[1][0] - times[0][0], times[1][1] - times[0][1]
+
+    floor = DQLFloor(env, config, long - short)
+    floor()
+    paired(benchmark, "dql", difference, floor, f"{long - short} iterations of its loop")
