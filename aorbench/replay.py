@@ -200,10 +200,9 @@ class _Storage:
 
     def read(self, indices: torch.Tensor) -> dict[str, torch.Tensor]:
         """The rows at ``indices``; :class:`Frames` fields converted to float32 here, per sample."""
-        return {
-            name: Frames.decode(tensor[indices]) if name in self.frames else tensor[indices]
-            for name, tensor in self.tensors.items()
-        }
+        # index_select, not tensor[indices]: the same rows, 2-3x faster for a row gather on the CPU.
+        rows = {name: tensor.index_select(0, indices) for name, tensor in self.tensors.items()}
+        return {name: Frames.decode(row) if name in self.frames else row for name, row in rows.items()}
 
     @property
     def nbytes(self) -> int:
