@@ -20,7 +20,7 @@ from pathlib import Path
 from aorbench.errors import AorError
 from benchmarks import validation
 from benchmarks.thesis_study import PROFILES as THESIS_PROFILES
-from benchmarks.thesis_study import all_cells, budget
+from benchmarks.thesis_study import Cell, all_cells, budget
 
 THESIS_STUDY = "thesis-reacher"
 VALIDATION_STUDY = "validation"
@@ -30,6 +30,11 @@ VALIDATION_SEEDS = tuple(range(5))
 """The validation's five seeds (its command's default)."""
 VALIDATION_SIDES = ("ours", "sb3")
 VALIDATION_EVAL_EPISODES = 10
+REPLICATE_LEAVES_OUT: dict[str, tuple[str, ...]] = {"paper": ("pixels",)}
+"""Thesis observations a full replicate leaves out per profile: at the paper profile a pixel cell
+(1e5 steps of 256x256 frames) takes days on a CPU core (DQN ~6, DDPG ~40, measured per update), and
+the methods do not use a GPU; ``python -m benchmarks.ablation thesis-reacher --profile paper`` runs
+them on their own."""
 
 
 @dataclass(frozen=True)
@@ -101,12 +106,18 @@ def _seconds_per_step(rows: list[dict], profile: str, frame_size: int | None) ->
     return sum(rates) / len(rates)
 
 
+def replicate_cells(profile: str) -> list[Cell]:
+    """The thesis cells a full replicate runs at ``profile`` (:data:`REPLICATE_LEAVES_OUT`)."""
+    left_out = REPLICATE_LEAVES_OUT.get(profile, ())
+    return [cell for cell in all_cells() if cell.runnable and cell.observation not in left_out]
+
+
 def thesis_runs(profile: str, results: Path) -> list[GymRun]:
     spec = THESIS_PROFILES[profile]
     root = results / THESIS_SUBFOLDER
     out = []
-    for cell in all_cells():
-        if not cell.runnable or (spec.cells is not None and cell.name not in spec.cells):
+    for cell in replicate_cells(profile):
+        if spec.cells is not None and cell.name not in spec.cells:
             continue
         stored = []
         for folder in sorted(root.glob("*")) if root.is_dir() else []:
@@ -151,7 +162,14 @@ def run(gym_plan: GymPlan, results: Path, report_dir: Path) -> int:
     for study in gym_plan.studies():
         try:
             if study == THESIS_STUDY:
-                code = thesis.run_study(gym_plan.profile, results / THESIS_SUBFOLDER, report_dir / THESIS_SUBFOLDER)
+                left_out = REPLICATE_LEAVES_OUT.get(gym_plan.profile, ())
+                if left_out:
+                    what = ", ".join(left_out)
+                    print(f"thesis-reacher: {what} cells left out at {gym_plan.profile} (days per run on a CPU)")
+                only = ",".join(cell.name for cell in replicate_cells(gym_plan.profile))
+                code = thesis.run_study(
+                    gym_plan.profile, results / THESIS_SUBFOLDER, report_dir / THESIS_SUBFOLDER, only=only
+                )
             else:
                 code = validation.main_run(
                     list(validation.REPLICATE_CASES[gym_plan.profile]),

@@ -21,6 +21,9 @@ def test_a_full_replicate_plans_both_studies_and_the_flag_leaves_them_out(tmp_pa
     assert {run.name for run in thesis} == set(PROFILES["smoke"].cells)
     cases = {run.name.split("/")[0] for run in plan.runs if run.study == "validation"}
     assert cases == {"pendulum-td3", "pendulum-ppo"}  # smoke and quick: the default pair
+    thesis_paper = {run.name for run in gymnasium_studies.thesis_runs("paper", tmp_path)}
+    assert thesis_paper and not any("-pixels-" in name for name in thesis_paper)  # days per run on a CPU
+    assert any("-pixels-" in name for name in {run.name for run in thesis})  # smoke keeps them
     paper = gymnasium_studies.validation_runs("paper", tmp_path)
     cases = {run.name.split("/")[0] for run in paper}
     assert cases == set(validation.CASES) and {"reacher-td3", "reacher-ppo", "reacher-ddpg", "reacher-dqn"} <= cases
