@@ -339,20 +339,22 @@ def test_policy_samples_by_default_and_plays_the_mean_on_request(small_synth, tm
 
 # Learning ------------------------------------------------------------------------------------------
 def test_a_ci_sized_run_beats_the_random_baseline():
-    """The full method (SSDN + AERC), the paper's networks, 150 iterations with a 10x policy
+    """The full method (SSDN + AERC), the paper's networks, 300 iterations with a 10x policy
     learning rate (1e-3), trained on the train split of the default synth data set and scored at
     k = T on its test split, sampling actions as the paper does, against random moves.
 
     Both under ``boundary="wrap"`` (the original code's mechanics): under the nearest-pose rule no
     belief-only policy beats random on synth (see TD3-VTM's learning check and the ``boundary``
-    interpretation). Measured on an AMX Xeon: seeds 0-2 score 0.762 / 0.765 / 0.770 against
-    random's 0.734; at 100 iterations 0.773 / 0.776 / 0.703; with BL(sigma=100) 0.736 (seed 0).
+    interpretation). Measured on an AMX Xeon at 150 iterations: seeds 0-2 score 0.762 / 0.765 /
+    0.770 against random's 0.734 (at 100: 0.773 / 0.776 / 0.703; BL(sigma=100) 0.736). On an AMD
+    EPYC (AVX2, other float rounding) 150 iterations were not enough on any seed (0.661 / 0.696 /
+    0.624), 300 are: seeds 0 and 1 score 0.778 and 0.779.
     """
     from data.registry import load_dataset
 
     dataset = load_dataset("synth")
     train_tracks, test_tracks = (TrackSet.from_dataset(dataset, "left", split) for split in ("train", "test"))
-    overrides = {**ppo_de.VARIANTS["full"], "iterations": 150, "policy_lr": 1e-3, "boundary": "wrap"}
+    overrides = {**ppo_de.VARIANTS["full"], "iterations": 300, "policy_lr": 1e-3, "boundary": "wrap"}
     config = replace_checked(Config(), overrides)
     protocol = EvalConfig(horizon=12, boundary="wrap", seed=0)
     check = train_and_score(ppo_de, config, train_tracks, test_tracks, protocol)
