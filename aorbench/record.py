@@ -23,6 +23,7 @@ class TrainingRecord:
         self.validator: Callable[[Any], dict[str, float]] | None = None
         self.validate_every = 0
         self.validation_seconds = 0.0
+        self.validation_cpu_seconds = 0.0
         self._next_validation = 0
 
     def set_validation(self, validator: Callable[[Any], dict[str, float]], every: int) -> None:
@@ -43,9 +44,10 @@ class TrainingRecord:
             return
         while self._next_validation <= step:
             self._next_validation += self.validate_every
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.process_time()
         scores = {name: float(value) for name, value in self.validator(make_policy()).items()}
         self.validation_seconds += time.perf_counter() - started
+        self.validation_cpu_seconds += time.process_time() - started_cpu
         if self.rows and self.rows[-1]["step"] == int(step):
             self.rows[-1].update(scores)
         else:

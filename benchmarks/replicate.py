@@ -603,7 +603,7 @@ def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> Non
     print(
         f"estimated wall time: {_duration(wall_s)} on {workers} worker{plural} "
         f"(smoke runs timed on this machine with each budget field doubled in turn, extrapolated to each run's "
-        f"budget and starting views; measured times of finished runs where there are any)"
+        f"budget and starting views; the CPU time (else wall time) of finished runs where there are any)"
     )
     if args.nodes > 1:
         print(
@@ -625,8 +625,11 @@ def _measured_seconds(runs_root: Path) -> dict[tuple[str, str, str], float]:
     runs = load_runs(runs_root)
     if runs.empty:
         return {}
-    per_run = runs.drop_duplicates(subset=["method", "variant", "profile", "arm", "seed"])
-    means = per_run.groupby(["method", "variant", "profile"])["wall_time_s"].mean()
+    per_run = runs.drop_duplicates(subset=["method", "variant", "profile", "arm", "seed"]).copy()
+    # A run's CPU time where it was recorded: its wall time on a shared machine measures the load.
+    cpu = per_run["train_cpu_s"] + per_run["eval_cpu_s"]
+    per_run["seconds"] = cpu.where(cpu.notna(), per_run["wall_time_s"])
+    means = per_run.groupby(["method", "variant", "profile"])["seconds"].mean()
     return {key: float(value) for key, value in means.items()}
 
 

@@ -362,7 +362,8 @@ def load_runs(root: Path) -> pd.DataFrame:
 
     Columns: the :class:`RunKey` fields (``dataset, dataset_hash, profile, method, variant, arm,
     seed``), then ``k, accuracy, entropy, n_starts``, then ``train_time_s, eval_time_s,
-    wall_time_s`` (train + eval). Rows are sorted by the key fields and k. Runs of several data
+    wall_time_s`` (train + eval) and ``train_cpu_s, eval_cpu_s`` (the process's CPU time; NaN for
+    runs stored before it was recorded). Rows are sorted by the key fields and k. Runs of several data
     set hashes are returned as they are; :func:`require_one_dataset` refuses such a mix.
     """
     frames = []
@@ -374,8 +375,19 @@ def load_runs(root: Path) -> pd.DataFrame:
             table[name] = value
         table["train_time_s"] = float(provenance["wall_time_s"]["train"])
         table["eval_time_s"] = float(provenance["wall_time_s"]["eval"])
+        cpu = provenance.get("cpu_time_s", {})
+        table["train_cpu_s"] = float(cpu.get("train", float("nan")))
+        table["eval_cpu_s"] = float(cpu.get("eval", float("nan")))
         frames.append(table)
-    columns = [*KEY_FIELDS, *EVALUATION_COLUMNS, "train_time_s", "eval_time_s", "wall_time_s"]
+    columns = [
+        *KEY_FIELDS,
+        *EVALUATION_COLUMNS,
+        "train_time_s",
+        "eval_time_s",
+        "wall_time_s",
+        "train_cpu_s",
+        "eval_cpu_s",
+    ]
     if not frames:
         return pd.DataFrame({column: pd.Series(dtype=_DTYPES.get(column, "float64")) for column in columns})
     table = pd.concat(frames, ignore_index=True)
@@ -647,9 +659,7 @@ def read_curves(runs_root: Path, keys: Sequence[RunKey], metrics: Sequence[str])
     return curves
 
 
-def read_results(
-    results_root: Path, profile: str | None = None, curve_metrics: Sequence[str] = ()
-) -> StoredResults:
+def read_results(results_root: Path, profile: str | None = None, curve_metrics: Sequence[str] = ()) -> StoredResults:
     """Verify every run folder and load one profile's runs (with the training-curve columns
     ``curve_metrics``); AorError (one line) on bad input."""
     runs_root = _runs_root(results_root)

@@ -74,7 +74,7 @@ def _run_files(results_dir: Path) -> dict[str, dict[str, bytes]]:
     }
 
 
-VARYING_PROVENANCE = (("wall_time_s",), ("finished_utc",), ("machine", "ray_node_id"))
+VARYING_PROVENANCE = (("wall_time_s",), ("cpu_time_s",), ("finished_utc",), ("machine", "ray_node_id"))
 """Provenance fields that differ between two runs of the same key: when and how long it ran, and on
 Ray the node it ran on. Everything else (code, packages, data set, host, threads) must agree."""
 

@@ -61,6 +61,22 @@ def _write(root, key, offset: float = 0.0, curves=None):
     )
 
 
+def test_load_runs_reads_the_cpu_time_beside_the_wall_time(tmp_path):
+    results.write_run(
+        tmp_path,
+        _key(),
+        config={"method_config": {"iterations": 3}},
+        evaluation=_evaluation(),
+        curves=pd.DataFrame({"step": [1], "episode_reward": [0.5]}),
+        policy=LinearBeliefPolicy(512.0, torch.tensor([1.0, -2.0, 0.5, 0.25])),
+        provenance={"wall_time_s": {"train": 3.0, "eval": 0.5}, "cpu_time_s": {"train": 1.25, "eval": 0.5}},
+    )
+    runs = results.load_runs(tmp_path)
+    assert runs["train_time_s"].tolist() == [3.0] * 3
+    assert runs["train_cpu_s"].tolist() == [1.25] * 3
+    assert runs["eval_cpu_s"].tolist() == [0.5] * 3
+
+
 def test_folder_names_are_safe_distinct_and_keep_the_true_name(tmp_path):
     names = ["ours", "BL+SSDN+ER(c=0.3)", "BL+SSDN+ER(c=0.03)", "BL(sigma=0.1)", "BL[sigma=0.1]", "c=0.5", "a__b"]
     folders = {_key(variant=name).folder_name for name in names}
@@ -82,6 +98,7 @@ def test_write_then_load_round_trips(tmp_path):
     assert list(runs.columns[:7]) == list(results.KEY_FIELDS)
     assert runs["accuracy"].tolist() == [0.5, 0.6, 0.7]
     assert runs["wall_time_s"].tolist() == [1.75] * 3
+    assert runs["train_cpu_s"].isna().all()  # a run stored before CPU time was recorded
     curves = results.load_curves(tmp_path)
     assert set(curves["metric"]) == {"episode_reward", "other"}
     assert len(curves) == 3  # the missing "other" value at step 2 is dropped

@@ -280,6 +280,7 @@ def test_report_sections_and_provenance(stored):
     assert "benchmarks/perf/test_env.py::test_step" in report
     cost = read_csv(out, "cost")
     assert cost["runs"].sum() == sum(len(arms) * seeds for arms, seeds, *_ in RUNS.values())
+    assert cost["train_cpu"].isna().all()  # these runs' provenance holds no CPU time (shown "n/a")
     dataset = read_csv(out, "dataset")
     assert dataset.loc[0, "tracks"] == 2 * 2 * N_CLASSES and dataset.loc[0, "images"] == 2 * 2 * N_CLASSES * 12
     assert "0123abcd" in (out / "tables" / "provenance_commits.md").read_text()

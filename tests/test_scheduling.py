@@ -3,12 +3,15 @@ and a cluster of N), and the check of a finished session against its floor."""
 
 from __future__ import annotations
 
+import pandas as pd
 import pytest
+import torch
 
 import methods
 from aorbench.errors import AorError
 from benchmarks import replicate, results
 from benchmarks.running.executors import make_executor
+from methods.examples.cem_linear import LinearBeliefPolicy
 from tests.conftest import SMALL_SYNTH
 
 
@@ -88,3 +91,26 @@ def test_workers_do_not_apply_to_a_cluster():
     with pytest.raises(AorError, match="--workers sets a local Ray instance's CPUs"):
         make_executor("ray", 2, "127.0.0.1:6379")
     assert make_executor("ray", None, "127.0.0.1:6379").slots is None  # known once connected
+
+
+def test_finished_runs_estimate_by_their_cpu_time_else_their_wall_time(tmp_path):
+    """A run's wall time on a shared machine measures the load; its CPU time is what a worker of an
+    idle machine takes, so that is what the dry run reuses (a run stored before it was recorded
+    falls back to its wall time)."""
+
+    def stored(variant: str, seed: int, provenance: dict) -> None:
+        results.write_run(
+            tmp_path,
+            results.RunKey("synth", "0" * 64, "paper", "td3_vtm", variant, "left", seed),
+            config={},
+            evaluation=pd.DataFrame({"k": [0], "accuracy": [1.0], "entropy": [0.0], "n_starts": [1]}),
+            curves=pd.DataFrame(),
+            policy=LinearBeliefPolicy(512.0, torch.zeros(4)),
+            provenance=provenance,
+        )
+
+    stored("ours", 0, {"wall_time_s": {"train": 900.0, "eval": 10.0}, "cpu_time_s": {"train": 440.0, "eval": 10.0}})
+    stored("ours", 1, {"wall_time_s": {"train": 500.0, "eval": 10.0}, "cpu_time_s": {"train": 480.0, "eval": 10.0}})
+    stored("woBC", 0, {"wall_time_s": {"train": 300.0, "eval": 5.0}})
+    measured = replicate._measured_seconds(tmp_path)
+    assert measured == {("td3_vtm", "ours", "paper"): 470.0, ("td3_vtm", "woBC", "paper"): 305.0}

@@ -63,6 +63,9 @@ def test_validation_curve_is_on_the_validation_split_and_leaves_training_unchang
     assert curve["step"].tolist() == steps
     assert curve["val_accuracy"].between(0, 1).all() and curve["val_mean_accuracy"].between(0, 1).all()
     assert result.provenance["wall_time_s"]["validation"] > 0
+    # CPU time is kept apart the same way: the validation's is not counted as training.
+    assert 0 < result.provenance["cpu_time_s"]["validation"] <= result.provenance["wall_time_s"]["validation"] * 1.5
+    assert result.provenance["cpu_time_s"]["train"] > 0
 
     # The last point is the final policy on the validation tracks, not the test tracks.
     (tmp_path / "policy.pt").write_bytes(result.policy)

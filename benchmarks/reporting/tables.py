@@ -610,8 +610,14 @@ def provenance_tables(provenance: pd.DataFrame) -> list[Table]:
     ]
 
 
+def _cpu_seconds(value: float) -> str:
+    return "n/a" if pd.isna(value) else number(value, 1)
+
+
 def cost_table(runs: pd.DataFrame) -> Table:
-    """Wall time per configuration: runs, mean train and evaluation time per run, total."""
+    """Wall time per configuration: runs, mean train and evaluation time per run, total, and the mean
+    training CPU time per run (the process's, one torch thread: what an idle worker would take when
+    the machine was shared; "n/a" for runs stored before it was recorded)."""
     per_run = runs.drop_duplicates(["method", "variant", "arm", "seed"])
     grouped = (
         per_run.groupby(["method", "variant"], sort=True)
@@ -620,6 +626,7 @@ def cost_table(runs: pd.DataFrame) -> Table:
             train=("train_time_s", "mean"),
             eval=("eval_time_s", "mean"),
             total=("wall_time_s", "sum"),
+            train_cpu=("train_cpu_s", "mean"),
         )
         .reset_index()
     )
@@ -630,6 +637,7 @@ def cost_table(runs: pd.DataFrame) -> Table:
             "train s/run": number(r.train, 1),
             "eval s/run": number(r.eval, 1),
             "total s": number(r.total, 1),
+            "train CPU s/run": _cpu_seconds(r.train_cpu),
         }
         for r in grouped.itertuples(index=False)
     ]
@@ -640,12 +648,13 @@ def cost_table(runs: pd.DataFrame) -> Table:
             "train s/run": number(per_run["train_time_s"].mean(), 1),
             "eval s/run": number(per_run["eval_time_s"].mean(), 1),
             "total s": number(per_run["wall_time_s"].sum(), 1),
+            "train CPU s/run": _cpu_seconds(per_run["train_cpu_s"].mean()),
         }
     )
     return Table(
         "cost",
         "Wall time of the stored runs (seconds, one worker each)",
-        _frame(rows, ["configuration", "runs", "train s/run", "eval s/run", "total s"]),
+        _frame(rows, ["configuration", "runs", "train s/run", "eval s/run", "total s", "train CPU s/run"]),
         grouped,
     )
 

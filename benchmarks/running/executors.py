@@ -166,7 +166,9 @@ def execute_run(
     eval_config = config_from_dict(EvalConfig, spec.eval_config)
     if eval_config.validate_every > 0 and entry.training_env is not None:
         record.set_validation(_validator(dataset, key.arm, eval_config), eval_config.validate_every)
-    started = time.perf_counter()
+    # CPU time beside wall time: on a shared machine a run's wall time measures the load as much as
+    # the run; its process CPU time (one torch thread) is what an idle worker would take.
+    started, started_cpu = time.perf_counter(), time.process_time()
     env = None
     if entry.training_env is not None:
         training = entry.training_env(config)
@@ -176,15 +178,18 @@ def execute_run(
     policy = entry.train(env, config, key.seed, record)
     record.close()
     train_time = time.perf_counter() - started - record.validation_seconds
-    started = time.perf_counter()
+    train_cpu = time.process_time() - started_cpu - record.validation_cpu_seconds
+    started, started_cpu = time.perf_counter(), time.process_time()
     evaluation = evaluate(policy, _tracks(dataset, key.arm, "test", EnvConfig().belief_floor), eval_config).table
     eval_time = time.perf_counter() - started
+    eval_cpu = time.process_time() - started_cpu
     provenance = {
         "code": code,
         "packages": _versions(),
         "dataset": {"name": dataset_ref.name, "hash": dataset.hash},
         "machine": _machine(),
         "wall_time_s": {"train": train_time, "eval": eval_time, "validation": record.validation_seconds},
+        "cpu_time_s": {"train": train_cpu, "eval": eval_cpu, "validation": record.validation_cpu_seconds},
         "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     return RunResult(key, evaluation, record.frame(), policy_bytes(policy), provenance)
