@@ -290,7 +290,11 @@ INTERPRETATIONS: dict[str, str] = {
     "ildde_duration": (
         "Eq. 13's t is counted in iterations (T_L = 4200 = L, figure 8), and T_L defaults to the "
         "run's number of iterations so that a shortened run also ends at sigma_L; sigma(t) is held at "
-        "sigma_L past T_L. ILDDE's evaluation uses sigma_L."
+        "sigma_L past T_L. ILDDE's evaluation uses sigma_L. No floor is put under eq. 13 (it is the "
+        "paper's baseline as written): on one paper-budget seed (synth, left arm) its approx-KL stayed "
+        "below 0.05 for 4,047 of the 4,200 iterations and rose above 0.1 only once sigma fell below ~4 "
+        "joint units (the last 139), to 1,273 at sigma 0.13, with 80-90% of the ratios clipped, so "
+        "the last ~3% of its training is clipped to a near halt; the run stays finite (0.570 at k = 12)."
     ),
     "precision": (
         "Unstated, so fp32 (PyTorch's default) by default. 'bf16' (--precision bf16) runs the hidden "
