@@ -4,7 +4,7 @@
 
 A is the reference (e.g. fp32), B the change (e.g. ``--precision bf16``, ``--set eval.boundary=wrap``,
 another commit). For every configuration and arm stored in both: the mean accuracy over k = 1..T
-(mean over seeds) of A and of B, A's 95% bootstrap CI, and whether B's mean lies outside it; for
+(mean over seeds) of A and of B, A's 95% t-interval of the mean, and whether B's mean lies outside it; for
 every claim: both verdicts. Nothing is trained; both folders are read as the report reads them.
 The exit status is 0 whatever the differences (they are the result, not an error).
 """

@@ -15,7 +15,7 @@ checksums), keeps one profile (default: the largest one stored), and writes into
 Studies whose runs are missing are listed as not run, with the command that produces them.
 Nothing is written when the input is bad (no results, results of several data sets, a corrupt run
 folder, an unknown profile): a one-line error and exit status 2. The same results give the same
-bytes: no dates or paths in the output, fixed bootstrap seeds and figure metadata.
+bytes: no dates or paths in the output, fixed figure metadata.
 """
 
 from __future__ import annotations
@@ -509,7 +509,7 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
         Heading(2, "Leaderboard"),
         Text(
             "Every method and baseline under the one evaluation protocol (same classifier, starting views and T): "
-            "accuracy after k planned moves, mean ± std over seeds; the mean over k = 1..T with its 95% bootstrap CI "
+            "accuracy after k planned moves, mean ± std over seeds; the mean over k = 1..T with its 95% t-interval "
             "and interquartile mean (IQM) over seeds. A configuration that cheats (the oracle peeks at the true label) "
             "is listed last, unranked."
         ),

@@ -21,13 +21,28 @@ def test_mean_ci_of_a_large_normal_sample_matches_the_normal_interval():
     assert high == pytest.approx(values.mean() + half_width, abs=0.01)
 
 
-def test_mean_ci_equals_a_direct_percentile_bootstrap_with_the_same_generator():
-    values = np.array([0.1, 0.4, 0.35, 0.8, 0.5, 0.45])
-    rng = np.random.default_rng(stats.BOOTSTRAP_SEED)
-    means = values[rng.integers(0, values.size, size=(stats.N_RESAMPLES, values.size))].mean(axis=1)
-    low, high = stats.mean_ci(values)
-    assert low == pytest.approx(np.percentile(means, 2.5), abs=2e-3)
-    assert high == pytest.approx(np.percentile(means, 97.5), abs=2e-3)
+def test_mean_ci_is_students_interval_by_hand():
+    # mean 0.633333, s 0.152753, se 0.0881917, t(0.975, 2) = 4.302653: -+ 0.379458.
+    low, high = stats.mean_ci(np.array([0.5, 0.6, 0.8]))
+    assert low == pytest.approx(0.253875, abs=1e-6) and high == pytest.approx(1.012792, abs=1e-6)
+    assert stats.summarize([0.5, 0.6, 0.8]).ci_low == pytest.approx(0.253875, abs=1e-6)
+
+
+@pytest.mark.parametrize("seeds", [3, 10])
+def test_mean_ci_covers_the_true_mean_where_a_percentile_bootstrap_does_not(seeds):
+    """Why the summaries left the bootstrap: at 3 seeds its "95%" interval of a mean covers the
+    true mean in about 75% of normal samples (90% at 10); Student's interval covers 95%."""
+    rng = np.random.default_rng(5)
+    draws = 4_000
+    samples = rng.normal(0.6, 0.1, size=(seeds, draws))
+    low, high = stats.mean_ci(samples, axis=0)
+    covered = float(((low <= 0.6) & (high >= 0.6)).mean())
+    assert abs(covered - 0.95) < sampling_error(0.95, draws)
+    pick = rng.integers(0, seeds, size=(1_000, seeds))
+    resampled = samples[pick].mean(axis=1)  # (resamples, draws)
+    boot_low, boot_high = np.percentile(resampled, [2.5, 97.5], axis=0)
+    boot_covered = float(((boot_low <= 0.6) & (boot_high >= 0.6)).mean())
+    assert boot_covered < (0.8 if seeds == 3 else 0.92)
 
 
 def test_mean_ci_is_deterministic_vectorised_and_exact_for_constant_samples():

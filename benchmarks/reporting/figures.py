@@ -11,7 +11,7 @@ configurations it needs; this module turns the stored runs into the figure:
   the data set again (TD3 fig. 7).
 
 Every line is the mean over seeds; the light band is +-1 standard deviation over seeds (as the
-papers draw it) and the dark band the 95% bootstrap CI of the mean (:mod:`benchmarks.reporting.stats`).
+papers draw it) and the dark band the 95% t-interval of the mean (:mod:`benchmarks.reporting.stats`).
 Figures are written as PNG and SVG with fixed metadata and hash salt, so rebuilding from the
 same results gives the same bytes.
 """
@@ -59,7 +59,7 @@ STD_ALPHA = 0.12
 CI_ALPHA = 0.30
 
 MAX_CURVE_POINTS = 200
-"""Training curves logged at more steps are drawn (and bootstrapped) at this many evenly spaced steps."""
+"""Training curves logged at more steps are drawn (and summarised) at this many evenly spaced steps."""
 CURVE_BOUNDS: dict[str, tuple[str, str]] = {SIGMA: SIGMA_BOUNDS}
 """Training-curve columns drawn with their bounds (PPO-DE eq. 8's sigma_L(t), sigma_H(t)); the
 bounds are a schedule of the training time, drawn once per panel."""
@@ -71,7 +71,7 @@ METRIC_AXIS = {
     "average_reward": "average reward per episode",
 }
 BAND_NOTE = (
-    "Lines: mean over seeds; light band: ±1 std over seeds (as in the papers); dark band: 95% bootstrap CI of the "
+    "Lines: mean over seeds; light band: ±1 std over seeds (as in the papers); dark band: 95% t-interval of the "
     f"mean. Training curves logged at more than {MAX_CURVE_POINTS} steps are drawn at {MAX_CURVE_POINTS} evenly "
     "spaced ones."
 )
@@ -92,7 +92,7 @@ class Band:
 
 
 def band(x: np.ndarray, per_seed: np.ndarray) -> Band:
-    """Mean, std and bootstrap CI over the rows (seeds) of ``per_seed`` (seeds x points)."""
+    """Mean, std and t-interval of the mean over the rows (seeds) of ``per_seed`` (seeds x points)."""
     values = np.asarray(per_seed, dtype=np.float64)
     low, high = stats.mean_ci(values, axis=0)
     std = values.std(axis=0, ddof=1) if values.shape[0] > 1 else np.full(values.shape[1], math.nan)

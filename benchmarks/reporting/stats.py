@@ -4,10 +4,12 @@ Pure functions on arrays (like rliable): nothing here knows how results are stor
 
 **Summaries of one configuration** (the leaderboard, the figures' bands): mean, std, the
 interquartile mean (IQM, :func:`iqm`: the mean of the middle 50% of seeds,
-:func:`scipy.stats.trim_mean` with 25% cut from each end, robust to one diverged seed) and a
-percentile-bootstrap CI of the mean (:func:`mean_ci`, :data:`N_RESAMPLES` resamples from a
-generator seeded with :data:`BOOTSTRAP_SEED`, so a rebuilt report has the same numbers). These
-describe; they decide nothing.
+:func:`scipy.stats.trim_mean` with 25% cut from each end, robust to one diverged seed) and
+Student's t-interval of the mean (:func:`mean_ci`: mean -+ t_{0.975, n-1} s / sqrt(n)), the
+one-configuration case of the verdicts' statistic below. A percentile bootstrap of the mean is
+not used: at 3 seeds its "95%" interval covers the true mean in only about 75% of normal samples
+(the resampled means of 3 values cannot show the spread of their mean), 90% at 10, where the
+t-interval covers 95% (``tests/test_stats.py`` simulates both). These describe; they decide nothing.
 
 **Comparisons** (the claims' verdicts) use Welch's t for a contrast of configuration means
 (:func:`contrast`: A - B, a difference of differences, or one configuration against a
@@ -70,16 +72,8 @@ POWER = 0.8
 """Power at which the minimum detectable effect and the seeds needed are computed."""
 MAX_SEEDS = 10_000
 """Largest number of seeds :func:`seeds_to_detect` searches (beyond it: None)."""
-N_RESAMPLES = 10_000
-"""Bootstrap resamples per interval."""
-BOOTSTRAP_SEED = 0
-"""Seed of the bootstrap's generator (fixed: rebuilding the report gives the same intervals)."""
 IQM_CUT = 0.25
 """Fraction of seeds cut from each end for the interquartile mean."""
-
-
-def _generator() -> np.random.Generator:
-    return np.random.default_rng(BOOTSTRAP_SEED)
 
 
 def iqm(values: Sequence[float] | np.ndarray) -> float:
@@ -95,25 +89,16 @@ def std(values: Sequence[float] | np.ndarray) -> float:
 
 
 def mean_ci(values: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Bootstrap CI of the mean of ``values`` along ``axis`` (seeds); NaN with fewer than 2 seeds.
-
-    Vectorised: a (seeds, points) array gives one interval per point in one call.
-    """
-    array = np.asarray(values, dtype=np.float64)
-    shape = array.shape[:axis] + array.shape[axis + 1 :]
-    if array.shape[axis] < 2:
-        return np.full(shape, math.nan), np.full(shape, math.nan)
-    result = scipy_stats.bootstrap(
-        (array,),
-        np.mean,
-        axis=axis,
-        n_resamples=N_RESAMPLES,
-        confidence_level=CONFIDENCE,
-        method="percentile",
-        vectorized=True,
-        rng=_generator(),
-    )
-    return np.asarray(result.confidence_interval.low), np.asarray(result.confidence_interval.high)
+    """Student's t-interval of the mean of ``values`` along ``axis`` (seeds): mean -+
+    t_{(1+CONFIDENCE)/2, n-1} s / sqrt(n), s with ddof = 1; NaN with fewer than 2 seeds; a point for
+    seeds without spread. Vectorised: a (seeds, points) array gives one interval per point."""
+    array = np.moveaxis(np.asarray(values, dtype=np.float64), axis, 0)
+    n = array.shape[0]
+    if n < 2:
+        return np.full(array.shape[1:], math.nan), np.full(array.shape[1:], math.nan)
+    mean = array.mean(axis=0)
+    se = array.std(axis=0, ddof=1) / math.sqrt(n)
+    return t_interval(mean, se, np.full(mean.shape, n - 1.0))
 
 
 @dataclass(frozen=True)
@@ -126,14 +111,14 @@ class SeedSummary:
     std: float
     """Sample standard deviation (ddof = 1); NaN for one seed."""
     ci_low: float
-    """Lower end of the 95% bootstrap CI of the mean; NaN for one seed."""
+    """Lower end of the 95% t-interval of the mean; NaN for one seed."""
     ci_high: float
     iqm: float
     """Interquartile mean over seeds."""
 
 
 def summarize(values: Sequence[float] | np.ndarray) -> SeedSummary:
-    """Mean, std, bootstrap CI of the mean and IQM of one statistic over seeds."""
+    """Mean, std, t-interval of the mean and IQM of one statistic over seeds."""
     array = np.asarray(values, dtype=np.float64)
     if array.size == 0:
         raise ValueError("cannot summarise zero seeds")

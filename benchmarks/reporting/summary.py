@@ -290,7 +290,7 @@ def summary_blocks(
             f"figures/{HEADLINE.name}.csv": data.to_csv(index=False, lineterminator="\n", float_format="%.6g").encode(),
         }
         caption = (
-            f"{HEADLINE.title}. Lines: mean over seeds; bands: 95% bootstrap CI of the mean (the per-figure plots "
+            f"{HEADLINE.title}. Lines: mean over seeds; bands: 95% t-interval of the mean (the per-figure plots "
             "below also show the std over seeds)."
         )
         if missing:

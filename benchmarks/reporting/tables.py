@@ -1,7 +1,7 @@
 """Every table of the report, as data that writes itself as Markdown, CSV, LaTeX (booktabs) and HTML.
 
 - :func:`leaderboard`: every method and baseline under one protocol, per arm: accuracy at
-  k = 1..T and its mean over k, mean +- std over seeds, 95% bootstrap CI and IQM;
+  k = 1..T and its mean over k, mean +- std over seeds, 95% t-interval of the mean and IQM;
 - :func:`claims_summary` / :func:`claims_details`: the verdicts of :mod:`benchmarks.reporting.claims`;
 - :func:`dataset_table`: the papers' Table 1 (tracks, images per track, images per split);
 - :func:`hyperparameter_table` / :func:`variants_table`: a method's config with each field's
@@ -179,7 +179,7 @@ def _accuracy_matrix(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def _per_k_summaries(moves: pd.DataFrame) -> dict[int, stats.SeedSummary]:
-    """Each k's summary over seeds, with the CIs of all k from one vectorised bootstrap."""
+    """Each k's summary over seeds, with the CIs of all k computed at once (vectorised)."""
     values = moves.to_numpy()
     low, high = stats.mean_ci(values, axis=0)
     return {
