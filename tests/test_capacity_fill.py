@@ -31,16 +31,16 @@ def test_the_table_gives_each_k_its_fill_and_says_when_the_largest_never_fills()
     rows = table.display.set_index("variant")
     assert "woVTM" not in rows.index
     assert rows.loc["ours-K1e4", "fill at the end (mean)"] == "1.000"
-    assert rows.loc["ours-K1e4", "full from transition"] == "10,000"
-    assert rows.loc["woBC-K1e5", "full from transition"] == "100,000"
+    assert rows.loc["ours-K1e4", "full by (first logged transition)"] == "10,000"
+    assert rows.loc["woBC-K1e5", "full by (first logged transition)"] == "100,000"
     assert rows.loc["maxnorm-K1e6", "fill at the end (min)"] == "0.100"
-    assert rows.loc["ours-K1e6", "full from transition"] == "never (some runs)"
+    assert rows.loc["ours-K1e6", "full by (first logged transition)"] == "never (some runs)"
     assert "did not fill" in note and "K = 1e6" in note and "degenerate" in note
 
     table, note = buffer_fill_table(curves_for(2_000_000), entries, ["left"])  # the paper profile's 2e6
     rows = table.display.set_index("variant")
     assert rows.loc["ours-K1e6", "fill at the end (mean)"] == "1.000"
-    assert rows.loc["woBC-K1e6", "full from transition"] == "1,000,000"
+    assert rows.loc["woBC-K1e6", "full by (first logged transition)"] == "1,000,000"
     assert note.startswith("Every run of the largest buffer (K = 1e6) filled")
 
 

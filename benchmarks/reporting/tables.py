@@ -768,12 +768,16 @@ def performance_table(bench_files: Sequence[Path]) -> Table | None:
 BUFFER_FILL_METRIC = "buffer_fill"
 
 
+FULL_BY = "full by (first logged transition)"
+
+
 def buffer_fill_table(
     curves: dict[tuple[str, str, str], dict[int, pd.DataFrame]], entries: Sequence[ResolvedEntry], arms: Sequence[str]
 ) -> tuple[Table, str] | None:
     """The capacity study's (TD3 fig. 8) buffer fill: per configuration with a buffer, the fraction of
     its capacity K that held transitions at the end of training (mean and min over runs) and the
-    first logged step (transitions) at which it was full; and one sentence saying whether the
+    first logged step (transitions) at which it was full (a curve logged every 1,000 updates of 100
+    transitions says "100,017" for a K = 1e4 buffer that filled earlier); and one sentence saying whether the
     largest K filled (if not, the K comparison only tests rho's 1/K: degenerate at this profile).
     None when no stored run logged its fill."""
     rows, full_at_largest = [], []
@@ -800,7 +804,7 @@ def buffer_fill_table(
                 "runs": str(len(ends)),
                 "fill at the end (mean)": number(sum(ends) / len(ends)),
                 "fill at the end (min)": number(min(ends)),
-                "full from transition": f"{max(steps):,}" if len(steps) == len(ends) else "never (some runs)",
+                FULL_BY: f"{max(steps):,}" if len(steps) == len(ends) else "never (some runs)",
             }
         )
         full_at_largest.append((entry.group, min(ends)))
@@ -813,7 +817,7 @@ def buffer_fill_table(
         "runs",
         "fill at the end (mean)",
         "fill at the end (min)",
-        "full from transition",
+        FULL_BY,
     ]
     largest = max(group for group, _ in full_at_largest)  # "K = 1e6" sorts last of "K = 1eN"
     fills = [fill for group, fill in full_at_largest if group == largest]
