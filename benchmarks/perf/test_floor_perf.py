@@ -42,22 +42,15 @@ import torch
 
 from aorbench.config import replace_checked
 from aorbench.env import ViewpointPlanningVecEnv
-from aorbench.nn import adam, set_threads, soft_update
+from aorbench.nn import adam, soft_update
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from data.registry import load_dataset
 from methods import dql, ppo_de, td3_vtm
 
 RATIOS_CSV = Path("results/bench/floor_ratios.csv")
 ROUNDS = {"ppo_de": 20, "td3_vtm": 150, "dql": 5}
 DQL_ITERATIONS = (20, 80)  # the two lengths of dql.train whose difference is the step
 GOAL = 1.15
-
-
-@pytest.fixture(scope="module")
-def synth_train() -> TrackSet:
-    set_threads(1)
-    return TrackSet.from_dataset(load_dataset("synth"), "left", "train")
 
 
 # Floors ---------------------------------------------------------------------------------------------
@@ -174,19 +167,6 @@ def ppo_de_run(tracks: TrackSet) -> ppo_de.PPODE:
     return run
 
 
-def td3_vtm_run(tracks: TrackSet, stored: int = 5_000) -> td3_vtm.TD3VTM:
-    """A TD3-VTM run (``ours``, paper networks, N = 128) whose buffer holds ``stored`` real transitions."""
-    config = replace_checked(td3_vtm.Config(), {"learning_starts": stored})
-    setup = td3_vtm.training_env(config)
-    run = td3_vtm.TD3VTM(ViewpointPlanningVecEnv(tracks, setup.env, setup.num_envs, seed=0), config, seed=0)
-    while run.transitions < stored - 1:  # no updates yet
-        run.iteration()
-    for _ in range(20):  # updates begin
-        run.iteration()
-    assert run.updates > 0
-    return run
-
-
 def td3_vtm_two_steps(run: td3_vtm.TD3VTM) -> Callable[[], None]:
     """Steps of ``run`` until it has made two more updates (two steps after the warm-up: one each)."""
 
@@ -218,6 +198,8 @@ def paired(
 ) -> None:
     """Benchmark ``step`` and ``floor`` alternately; record step / floor in extra_info and the CSV.
     A ``step`` that returns (wall, CPU) seconds is timed by what it returns (DQL's difference)."""
+    if benchmark.disabled:  # one untimed call, no warm-up rounds to drop: no ratio to record
+        pytest.skip("a floor ratio needs its timed rounds: run with --benchmark-enable (tox -e perf)")
     wall: dict[str, list[float]] = {"step": [], "floor": []}
     cpu: dict[str, list[float]] = {"step": [], "floor": []}  # this thread's CPU time: less load-dependent
 
@@ -252,12 +234,16 @@ def test_ppo_de_iteration_over_its_floor(benchmark, synth_train):
     run = ppo_de_run(synth_train)
     floor = PPODEFloor(run)
     floor()
-    paired(benchmark, "ppo_de", run.iteration, floor, "one iteration of Algorithm 1")
+
+    def one_iteration() -> None:  # its training-record row is not a (wall, CPU) pair: time it here
+        run.iteration()
+
+    paired(benchmark, "ppo_de", one_iteration, floor, "one iteration of Algorithm 1")
 
 
 @pytest.mark.benchmark(group="floor-td3-vtm")
-def test_td3_vtm_steps_over_their_floor(benchmark, synth_train):
-    run = td3_vtm_run(synth_train)
+def test_td3_vtm_steps_over_their_floor(benchmark, filled_td3_vtm):
+    run = filled_td3_vtm()
     floor = TD3VTMFloor(run)
     floor()
     paired(benchmark, "td3_vtm", td3_vtm_two_steps(run), floor, "two steps of Algorithm 1 (one actor update)")

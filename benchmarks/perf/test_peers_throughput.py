@@ -55,9 +55,7 @@ import pytest
 
 from aorbench.config import replace_checked
 from aorbench.env import ViewpointPlanningVecEnv
-from aorbench.nn import set_threads
 from aorbench.tracks import TrackSet
-from data.registry import load_dataset
 from methods import sb3_peers
 
 pytest.importorskip("stable_baselines3")
@@ -70,16 +68,6 @@ TD3_ROUNDS = 10
 PPO_ROUNDS = 6
 PPO_EQUAL_PASS_EPOCHS = 6
 """SB3 PPO epochs that make its minibatch passes equal to PPO-DE's (see the module docstring)."""
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    set_threads(1)
-
-
-@pytest.fixture(scope="module")
-def synth_train() -> TrackSet:
-    return TrackSet.from_dataset(load_dataset("synth"), "left", "train")
 
 
 class Interleaved:

@@ -15,22 +15,10 @@ import numpy as np
 import pytest
 import torch
 
-from aorbench.config import replace_checked
-from aorbench.env import ViewpointPlanningVecEnv
-from aorbench.nn import set_threads
 from aorbench.replay import PrioritizedReplay, SumTree
-from aorbench.tracks import TrackSet
-from data.registry import load_dataset
-from methods import td3_vtm
 
 LEAVES = 1_000_000
 BATCH = 128
-STORED = 5_000
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    set_threads(1)
 
 
 @pytest.mark.benchmark(group="sum-tree")
@@ -62,40 +50,20 @@ def test_prioritized_replay_sample_and_update_priorities_at_1e6(benchmark):
     benchmark(sample_and_update)
 
 
-@pytest.fixture(scope="module")
-def synth_train() -> TrackSet:
-    return TrackSet.from_dataset(load_dataset("synth"), "left", "train")
-
-
-def filled_run(tracks: TrackSet, variant: str, precision: str = "fp32") -> td3_vtm.TD3VTM:
-    """A run of ``variant`` (paper networks, N = 128) whose buffer holds STORED real transitions."""
-    overrides = {**td3_vtm.VARIANTS[variant], "learning_starts": STORED, "precision": precision}
-    config = replace_checked(td3_vtm.Config(), overrides)
-    setup = td3_vtm.training_env(config)
-    env = ViewpointPlanningVecEnv(tracks, setup.env, num_envs=setup.num_envs, seed=0)
-    run = td3_vtm.TD3VTM(env, config, seed=0)
-    while run.transitions < STORED - 1:  # no updates yet
-        run.iteration()
-    for _ in range(20):  # updates begin
-        run.iteration()
-    assert run.updates > 0
-    return run
-
-
 @pytest.mark.benchmark(group="td3-step")
 @pytest.mark.parametrize("variant", ["uniform", "ours"], ids=["plain-TD3-uniform", "TD3-VTM"])
-def test_one_training_step(benchmark, synth_train, variant):
+def test_one_training_step(benchmark, filled_td3_vtm, variant):
     """One move of one episode, its storage, one minibatch sample and one update (Algorithm 1)."""
     if variant == "uniform":
         benchmark.extra_info["role"] = "reference"
-    benchmark.pedantic(filled_run(synth_train, variant).iteration, rounds=150, warmup_rounds=10)
+    benchmark.pedantic(filled_td3_vtm(variant).iteration, rounds=150, warmup_rounds=10)
 
 
 @pytest.mark.benchmark(group="td3-step-paired")
-def test_td3_vtm_step_over_plain_td3_step(benchmark, synth_train):
+def test_td3_vtm_step_over_plain_td3_step(benchmark, filled_td3_vtm):
     """Both steps alternately, so that a load that varies over time (a shared machine) hits both
     alike: ``ratio`` in extra_info (``--benchmark-json``) is the TD3-VTM time over the plain time."""
-    plain, vtm = filled_run(synth_train, "uniform"), filled_run(synth_train, "ours")
+    plain, vtm = filled_td3_vtm("uniform"), filled_td3_vtm("ours")
     seconds = {"plain": 0.0, "vtm": 0.0, "steps": 0}
 
     def both():
@@ -115,8 +83,8 @@ def test_td3_vtm_step_over_plain_td3_step(benchmark, synth_train):
 
 @pytest.mark.benchmark(group="td3-step-precision")
 @pytest.mark.parametrize("precision", ["fp32", "bf16"])
-def test_td3_vtm_step_by_precision(benchmark, synth_train, precision):
+def test_td3_vtm_step_by_precision(benchmark, filled_td3_vtm, precision):
     """One TD3-VTM step with the updates' hidden layers in fp32 (the reference) or bf16 autocast."""
     if precision == "fp32":
         benchmark.extra_info["role"] = "reference"
-    benchmark.pedantic(filled_run(synth_train, "ours", precision).iteration, rounds=150, warmup_rounds=10)
+    benchmark.pedantic(filled_td3_vtm("ours", precision).iteration, rounds=150, warmup_rounds=10)
