@@ -40,7 +40,7 @@ import os
 import sys
 import time
 from collections import defaultdict
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
@@ -51,7 +51,7 @@ from aorbench.config import parse_overrides
 from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, ConfigError, DataError, cli_entry
 from aorbench.nn import set_threads
-from benchmarks import catalog, gymnasium_studies
+from benchmarks import catalog, gymnasium_studies, settings
 from benchmarks.profiles import PROFILES, Profile, get_profile
 from benchmarks.results import (
     DEFAULT_RESULTS,
@@ -421,9 +421,7 @@ def _record_session(
     """Append the session's cost, with the last dry run's estimate of exactly these runs if it made one.
     ``workers``: the runs the executor could run at once (a Ray cluster's CPUs)."""
     results = Path(args.results)
-    estimates = estimated_runs(
-        estimate_path(results, plan.dataset.name, plan.dataset.hash, plan.profile.name)
-    )
+    estimates = estimated_runs(estimate_path(results, plan.dataset.name, plan.dataset.hash, plan.profile.name))
     estimated = None
     if run_seconds and workers and all(name in estimates for name in run_seconds):
         estimated = makespan([estimates[name] for name in run_seconds], workers)
@@ -551,16 +549,29 @@ def _duration(seconds: float) -> str:
 
 def estimate_runs(
     plan: Plan, dataset: BeliefDataset, args: argparse.Namespace
-) -> tuple[dict[str, float], dict[tuple[str, str], list[int | float]], float]:
+) -> tuple[
+    dict[str, float], dict[tuple[str, str], list[int | float]], float, dict[tuple[str, str | None], tuple[float, int]]
+]:
     """Estimated seconds of every run still to do (folder name -> s), the per-(method, variant)
-    rows [done, to do, seconds] and the makespan on ``args.workers``; stored under
-    ``RESULTS/estimates/`` for the session record, the report and the progress bar."""
+    rows [done, to do, seconds], the makespan on ``args.workers`` and the per-method corrections; stored under
+    ``RESULTS/estimates/`` for the session record, the report and the progress bar.
+
+    A run is estimated by the measured seconds of its own configuration's finished runs (other
+    seeds or arms) where there are any; else by the smoke extrapolation, times its method's
+    correction (:func:`measured_corrections`: its variant's, else its method's)."""
     to_do = plan.to_do
     measured = _measured_seconds(plan.runs_root)
     timings = calibrate(plan, dataset) if to_do else {}
+    test_frames: dict[str, int] = {}
+
+    def extrapolated(spec: RunSpec) -> float:
+        if spec.key.arm not in test_frames:  # counting an arm's test frames is slow: once per arm
+            test_frames[spec.key.arm] = len(dataset.rows(spec.key.arm, "test"))
+        return timings[spec.key.method].estimate(spec, test_frames[spec.key.arm])
+
+    corrections = measured_corrections(plan, measured, extrapolated, set(timings))
     rows: dict[tuple[str, str], list[int | float]] = {}
     estimates: dict[str, float] = {}
-    test_frames: dict[str, int] = {}
     for spec in plan.grid.runs:
         row = rows.setdefault((spec.key.method, spec.key.variant), [0, 0, 0.0])
         if spec.key in plan.done:
@@ -568,9 +579,7 @@ def estimate_runs(
             continue
         seconds = measured.get((spec.key.method, spec.key.variant, spec.key.profile))
         if seconds is None:
-            if spec.key.arm not in test_frames:  # counting an arm's test frames is slow: once per arm
-                test_frames[spec.key.arm] = len(dataset.rows(spec.key.arm, "test"))
-            seconds = timings[spec.key.method].estimate(spec, test_frames[spec.key.arm])
+            seconds = extrapolated(spec) * correction(corrections, spec)
         row[1] += 1
         row[2] += seconds
         estimates[spec.key.folder_name] = seconds
@@ -579,7 +588,44 @@ def estimate_runs(
     if estimates:
         path = estimate_path(Path(args.results), plan.dataset.name, plan.dataset.hash, plan.profile.name)
         write_estimate(path, workers, estimates, wall_s)
-    return estimates, rows, wall_s
+    return estimates, rows, wall_s, corrections
+
+
+def measured_corrections(
+    plan: Plan,
+    measured: dict[tuple[str, str, str], float],
+    extrapolated: Callable[[RunSpec], float],
+    calibrated: set[str],
+) -> dict[tuple[str, str | None], tuple[float, int]]:
+    """Ratios of measured to extrapolated seconds over the finished configurations of this grid
+    (at its profile), as (mean ratio, number of configurations): per (method, variant without its
+    setting) -- ``ours@first-frame`` trains as ``ours`` does -- and per (method, None) over all of
+    the method's finished configurations, for methods with runs to do.
+
+    The smoke extrapolation drifts with the load during calibration and with what a smoke budget
+    leaves out (measured on these 2 cores: PPO-DE's paper run extrapolated to 1,637 s idle and to
+    2,601 s under load, against 1,790 and 1,908 s of CPU); a finished paper-budget run of the same
+    method at the same budget fields measures the same loop."""
+    ratios: dict[tuple[str, str | None], list[float]] = {}
+    seen: set[tuple[str, str, str]] = set()
+    for spec in plan.grid.runs:
+        config_key = (spec.key.method, spec.key.variant, spec.key.profile)
+        if spec.key not in plan.done or spec.key.method not in calibrated or config_key in seen:
+            continue
+        seen.add(config_key)
+        seconds, guess = measured.get(config_key), extrapolated(spec)
+        if seconds is not None and guess > 0:
+            base = spec.key.variant.split(settings.MARK)[0]
+            for key in ((spec.key.method, base), (spec.key.method, None)):
+                ratios.setdefault(key, []).append(seconds / guess)
+    return {key: (sum(values) / len(values), len(values)) for key, values in ratios.items()}
+
+
+def correction(corrections: dict[tuple[str, str | None], tuple[float, int]], spec: RunSpec) -> float:
+    """The ratio that corrects ``spec``'s extrapolation: its own variant's, else its method's, else 1."""
+    base = spec.key.variant.split(settings.MARK)[0]
+    found = corrections.get((spec.key.method, base)) or corrections.get((spec.key.method, None))
+    return found[0] if found else 1.0
 
 
 def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> None:
@@ -589,7 +635,7 @@ def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> Non
         print(f"corrupt (will be redone): {line}")
     for reason in plan.grid.unavailable.values():
         print(f"unavailable: {reason}")
-    estimates, rows, wall_s = estimate_runs(plan, dataset, args)
+    estimates, rows, wall_s, corrections = estimate_runs(plan, dataset, args)
     width = max([len("method / variant"), *(len(f"{m} / {v}") for m, v in rows)])
     print(f"{'method / variant':<{width}}  done  to do  est. run-s")
     for (method, variant), (done, pending, seconds) in rows.items():
@@ -603,8 +649,16 @@ def dry_run(plan: Plan, dataset: BeliefDataset, args: argparse.Namespace) -> Non
     print(
         f"estimated wall time: {_duration(wall_s)} on {workers} worker{plural} "
         f"(smoke runs timed on this machine with each budget field doubled in turn, extrapolated to each run's "
-        f"budget and starting views; the CPU time (else wall time) of finished runs where there are any)"
+        f"budget and starting views, times the method's ratio of measured to extrapolated seconds over its "
+        f"finished configurations; a configuration's own finished runs by their CPU time, else wall time)"
     )
+    if corrections:
+        ratios = ", ".join(
+            f"{method} x{ratio:.2f} ({count} configuration{'s' if count != 1 else ''})"
+            for (method, variant), (ratio, count) in sorted(corrections.items(), key=str)
+            if variant is None
+        )
+        print(f"extrapolations corrected by finished runs: {ratios}")
     if args.nodes > 1:
         print(
             f"estimated wall time on a cluster of {args.nodes} such machines (--executor ray): "
@@ -675,7 +729,7 @@ def run_cli(args: argparse.Namespace, studies: Sequence[Study], strict: bool, fu
     to_do_names = [spec.key.folder_name for spec in grid_plan.to_do]
     if grid_plan.profile.name in ESTIMATE_UP_FRONT and not all(name in estimates for name in to_do_names):
         print("estimating the grid's cost first (a short calibration)...", file=sys.stderr)
-        estimates, _rows, wall_s = estimate_runs(grid_plan, dataset, args)
+        estimates, _rows, wall_s, _corrections = estimate_runs(grid_plan, dataset, args)
     elif to_do_names and all(name in estimates for name in to_do_names):
         wall_s = makespan([estimates[name] for name in to_do_names], args.workers or default_workers())
     if grid_plan.to_do:

@@ -114,3 +114,40 @@ def test_finished_runs_estimate_by_their_cpu_time_else_their_wall_time(tmp_path)
     stored("woBC", 0, {"wall_time_s": {"train": 300.0, "eval": 5.0}})
     measured = replicate._measured_seconds(tmp_path)
     assert measured == {("td3_vtm", "ours", "paper"): 470.0, ("td3_vtm", "woBC", "paper"): 305.0}
+
+
+def test_finished_runs_correct_the_extrapolation_of_the_runs_to_do():
+    """A run to do is extrapolated from smoke timings, then scaled by measured / extrapolated
+    seconds of its own variant's finished configurations (a setting such as ``@first-frame``
+    trains as its variant does), else of its method's, else left as it is."""
+    from types import SimpleNamespace
+
+    def spec(method: str, variant: str) -> SimpleNamespace:
+        return SimpleNamespace(key=results.RunKey("synth", "0" * 64, "paper", method, variant, "left", 0))
+
+    finished = [spec("ppo_de", "ILDDE"), spec("ppo_de", "c=0.03"), spec("td3_vtm", "ours"), spec("td3_vtm", "woBC")]
+    finished.append(spec("oracle", "default"))  # not calibrated (no runs to do): no ratio
+    to_do = {
+        "ppo": spec("ppo_de", "full"),
+        "ours": spec("td3_vtm", "ours@first-frame"),
+        "ddpg": spec("td3_vtm", "ddpg"),
+        "dql": spec("dql", "original"),
+    }
+    plan = SimpleNamespace(
+        grid=SimpleNamespace(runs=[*finished, *to_do.values()]), done=frozenset(s.key for s in finished)
+    )
+    measured = {("ppo_de", "ILDDE", "paper"): 1_800.0, ("ppo_de", "c=0.03", "paper"): 1_920.0}
+    measured |= {("td3_vtm", "ours", "paper"): 500.0, ("td3_vtm", "woBC", "paper"): 300.0}
+    measured[("oracle", "default", "paper")] = 90.0
+    guesses = {"ppo_de": 2_400.0, "td3_vtm": 400.0, "dql": 200.0, "oracle": 60.0}
+    corrections = replicate.measured_corrections(
+        plan, measured, lambda s: guesses[s.key.method], calibrated={"ppo_de", "td3_vtm", "dql"}
+    )
+    assert corrections[("ppo_de", None)] == (pytest.approx((0.75 + 0.8) / 2), 2)
+    assert corrections[("td3_vtm", "ours")] == (pytest.approx(1.25), 1)
+    assert corrections[("td3_vtm", None)] == (pytest.approx(1.0), 2)
+    assert ("oracle", None) not in corrections and ("dql", None) not in corrections
+    assert replicate.correction(corrections, to_do["ppo"]) == pytest.approx(0.775)  # the method's mean
+    assert replicate.correction(corrections, to_do["ours"]) == pytest.approx(1.25)  # its own variant's
+    assert replicate.correction(corrections, to_do["ddpg"]) == pytest.approx(1.0)
+    assert replicate.correction(corrections, to_do["dql"]) == 1.0  # nothing finished: as extrapolated
