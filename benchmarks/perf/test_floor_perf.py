@@ -199,7 +199,7 @@ def paired(
     """Benchmark ``step`` and ``floor`` alternately; record step / floor in extra_info and the CSV.
     A ``step`` that returns (wall, CPU) seconds is timed by what it returns (DQL's difference)."""
     if benchmark.disabled:  # one untimed call, no warm-up rounds to drop: no ratio to record
-        pytest.skip("a floor ratio needs its timed rounds: run with --benchmark-enable (tox -e perf)")
+        pytest.skip("a floor ratio needs its timed rounds: run with --benchmark-enable (tox -e bench)")
     wall: dict[str, list[float]] = {"step": [], "floor": []}
     cpu: dict[str, list[float]] = {"step": [], "floor": []}  # this thread's CPU time: less load-dependent
 
