@@ -3,6 +3,9 @@
 - :class:`SingleView`: no move; recognition from the first view alone (k = 0 at every k).
 - :class:`RandomContinuous`: a uniform move in [-512, 512] (TD3 4.3.1.2, E-TRPO V-C).
 - :class:`RandomDiscrete`: a uniform choice of the 10 discrete moves (the original DQL code).
+- :class:`RandomFullMove`: the largest move (512), its sign uniform: what a Gaussian policy whose
+  sigma has exploded far beyond 512 does once the environment clamps its action (none of the
+  papers has it; this suite's, to tell such a policy from a learned one).
 - :class:`Sequential`: the next adjacent frame in one direction (TD3 4.3.1.2, E-TRPO V-C).
 - :class:`Oracle`: CHEATS. Peeks at the candidate next frames and takes the move that most raises
   the true object's belief; an upper bound on what greedy planning could gain on the data.
@@ -37,6 +40,20 @@ class RandomContinuous(Policy):
     def act(self, obs: torch.Tensor, env: ViewpointPlanningVecEnv, generator: torch.Generator) -> torch.Tensor:
         unit = torch.rand(env.num_envs, generator=generator, dtype=torch.float64)
         return env.action_low + unit * (env.action_high - env.action_low)
+
+
+@register_policy("random_full_move")
+class RandomFullMove(Policy):
+    """A move of the full range, action_low or action_high, each with probability 1/2.
+
+    PPO-DE's fixed entropy coefficients c = 0.3 and 0.5 drive sigma to thousands of joint units
+    (fig. 3's 'explosion'); clamped to [-512, 512], nearly every action is then +-512. This is that
+    policy without a network, so that its accuracy is not read as planning."""
+
+    def act(self, obs: torch.Tensor, env: ViewpointPlanningVecEnv, generator: torch.Generator) -> torch.Tensor:
+        high = torch.rand(env.num_envs, generator=generator) < 0.5
+        low_move = torch.full((env.num_envs,), float(env.action_low), dtype=torch.float64)
+        return torch.where(high, torch.full_like(low_move, float(env.action_high)), low_move)
 
 
 @register_policy("random_discrete")

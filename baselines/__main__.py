@@ -14,7 +14,7 @@ from aorbench.errors import cli_entry
 from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.nn import set_threads
 from aorbench.tracks import TrackSet
-from baselines import Oracle, RandomContinuous, RandomDiscrete, Sequential, SingleView
+from baselines import Oracle, RandomContinuous, RandomDiscrete, RandomFullMove, Sequential, SingleView
 from data.registry import DATASETS, load_dataset
 
 BASELINES = {
@@ -22,14 +22,16 @@ BASELINES = {
     "sequential": Sequential,
     "random (continuous)": RandomContinuous,
     "random (discrete)": RandomDiscrete,
+    "random full move (+-512)": RandomFullMove,
     "oracle (cheats)": Oracle,
 }
 
 
 @cli_entry
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m baselines", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m baselines", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--dataset", default="synth", choices=DATASETS)
     parser.add_argument("--germs-dir", help="folder of the GERMS pickles (for --dataset germs)")
     parser.add_argument("--arm", default="left", help="left or right")

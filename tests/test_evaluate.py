@@ -8,7 +8,7 @@ import torch
 
 from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.tracks import TrackSet
-from baselines import Oracle, RandomContinuous, RandomDiscrete, Sequential, SingleView
+from baselines import Oracle, RandomContinuous, RandomDiscrete, RandomFullMove, Sequential, SingleView
 
 
 @pytest.fixture(scope="module")
@@ -78,6 +78,21 @@ def test_orderings_at_T(test_tracks):
     assert final["random_discrete"] < final["oracle"]
 
 
+def test_random_full_move_moves_the_whole_range_either_way(test_tracks):
+    """Every action is action_low or action_high, about half each; the evaluator's moves are the
+    same ones (nothing clamped further), and the run is reproducible from its seed."""
+    from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
+
+    env = ViewpointPlanningVecEnv(test_tracks, EnvConfig(), num_envs=4000, seed=0)
+    actions = RandomFullMove().act(env.reset(), env, torch.Generator().manual_seed(0))
+    assert set(actions.tolist()) == {env.action_low, env.action_high}
+    assert abs((actions > 0).double().mean().item() - 0.5) < 0.03
+    assert torch.equal(env.moves_of(actions), actions)
+    config = EvalConfig(horizon=6, max_starts=200, seed=3)
+    first, second = (evaluate(RandomFullMove(), test_tracks, config) for _ in range(2))
+    np.testing.assert_array_equal(first.correct, second.correct)
+
+
 def test_observer_sees_every_step_and_given_starts(test_tracks):
     starts = torch.tensor([0, 5, 17, 40])
     seen: dict[int, list[np.ndarray]] = {}
@@ -94,6 +109,8 @@ def test_observer_sees_every_step_and_given_starts(test_tracks):
     # Observing changes nothing.
     plain = evaluate(RandomContinuous(), test_tracks, config, starts=starts)
     np.testing.assert_array_equal(plain.correct, result.correct)
+
+
 def test_repeats_average_fresh_draws_from_the_same_starts(test_tracks):
     protocol = EvalConfig(max_starts=300, seed=3)
     once = evaluate(RandomContinuous(), test_tracks, protocol)
