@@ -52,8 +52,7 @@ class RandomFullMove(Policy):
 
     def act(self, obs: torch.Tensor, env: ViewpointPlanningVecEnv, generator: torch.Generator) -> torch.Tensor:
         high = torch.rand(env.num_envs, generator=generator) < 0.5
-        low_move = torch.full((env.num_envs,), float(env.action_low), dtype=torch.float64)
-        return torch.where(high, torch.full_like(low_move, float(env.action_high)), low_move)
+        return torch.where(high, float(env.action_high), float(env.action_low)).to(torch.float64)
 
 
 @register_policy("random_discrete")
