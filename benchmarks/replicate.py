@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import fcntl
 import heapq
 import logging
@@ -55,6 +56,7 @@ from benchmarks import catalog, gymnasium_studies, settings
 from benchmarks.profiles import PROFILES, Profile, get_profile
 from benchmarks.results import (
     DEFAULT_RESULTS,
+    POLICY_FILE,
     RUNS_SUBFOLDER,
     SCHEDULING_GOAL,
     CorruptRun,
@@ -63,8 +65,13 @@ from benchmarks.results import (
     estimate_path,
     estimated_runs,
     export_tables,
+    is_complete,
+    load_run_config,
+    load_run_curves,
+    load_run_provenance,
     load_runs,
     remove_stale_partials,
+    run_folder,
     run_folders,
     scheduling_floor,
     scheduling_ratio,
@@ -79,6 +86,7 @@ from benchmarks.running.grid import (
     DatasetRef,
     Grid,
     RunSpec,
+    TrainedPolicy,
     budget_fields,
     build_grid,
     longest_first,
@@ -368,7 +376,7 @@ def run_plan(
             bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}{postfix}]",
             postfix=f"0/{len(to_do)} runs" + (" (ETA from the estimate)" if weighted else ""),
         )
-        for finished, outcome in enumerate(executor.run(to_do, plan.dataset, dataset, code), start=1):
+        for finished, outcome in enumerate(_reusing_runs(executor, plan, to_do, dataset, code), start=1):
             if isinstance(outcome, RunFailure):
                 failures.append(outcome)
                 _write_failure(Path(args.results), outcome)
@@ -394,6 +402,46 @@ def run_plan(
         )
         print(scheduling_line(session), file=sys.stderr)
     return failures
+
+
+def trained_policy(runs_root: Path, spec: RunSpec) -> TrainedPolicy | None:
+    """The finished policy ``spec`` may evaluate instead of training (:attr:`RunSpec.trained_as`),
+    or None: no such run, not finished, or stored with another training config (then ``spec``
+    trains its own)."""
+    twin = spec.trained_as
+    if twin is None or not is_complete(runs_root, twin):
+        return None
+    stored = load_run_config(runs_root, twin)
+    if (stored.get("method_config"), stored.get("training_env")) != (spec.method_config, spec.training_env):
+        return None
+    provenance = load_run_provenance(runs_root, twin)
+    return TrainedPolicy(
+        policy=(run_folder(runs_root, twin) / POLICY_FILE).read_bytes(),
+        curves=load_run_curves(runs_root, twin),
+        train_cpu_s=float(provenance.get("cpu_time_s", {}).get("train", float("nan"))),
+    )
+
+
+def with_trained(runs_root: Path, spec: RunSpec) -> RunSpec:
+    trained = trained_policy(runs_root, spec)
+    return spec if trained is None else dataclasses.replace(spec, trained=trained)
+
+
+def _reusing_runs(
+    executor: Any, plan: Plan, to_do: Sequence[RunSpec], dataset: BeliefDataset, code: dict[str, Any]
+) -> Iterator[Any]:
+    """The executor's outcomes for ``to_do`` in two rounds: first every run but those whose policy
+    a run of this round trains (:attr:`RunSpec.trained_as`), then those, given the finished
+    policies. The second round is evaluation only, a short tail."""
+    pending = {spec.key for spec in to_do}
+    later = [spec for spec in to_do if spec.trained_as in pending]
+    first = [with_trained(plan.runs_root, spec) for spec in to_do if spec.trained_as not in pending]
+    # Evaluation-only runs go last in their round: they are short and must not delay a long run.
+    first.sort(key=lambda spec: spec.trained is not None)
+    if first:
+        yield from executor.run(first, plan.dataset, dataset, code)
+    if later:
+        yield from executor.run([with_trained(plan.runs_root, spec) for spec in later], plan.dataset, dataset, code)
 
 
 def scheduling_line(session: dict[str, Any]) -> str:
@@ -471,11 +519,12 @@ class Calibration:
             return spec.work
         return math.prod(float(spec.method_config[name]) for name in self.work_fields)
 
-    def estimate(self, spec: RunSpec, test_frames: int) -> float:
-        """Seconds of ``spec``: training extrapolated along its work, evaluation along its number
-        of starting views."""
+    def estimate(self, spec: RunSpec, test_frames: int, trains: bool = True) -> float:
+        """Seconds of ``spec``: training extrapolated along its work (none if it does not ``trains``:
+        it evaluates another run's policy), evaluation along its number of starting views."""
         starts = min(spec.eval_config["max_starts"] or test_frames, test_frames) * spec.eval_config.get("repeats", 1)
-        return self.fixed_s + self.per_work_s * self.work(spec) + self.eval_s * starts / self.eval_starts
+        training = self.fixed_s + self.per_work_s * self.work(spec) if trains else 0.0
+        return training + self.eval_s * starts / self.eval_starts
 
 
 def calibrate(plan: Plan, dataset: BeliefDataset) -> dict[str, Calibration]:
@@ -564,10 +613,14 @@ def estimate_runs(
     timings = calibrate(plan, dataset) if to_do else {}
     test_frames: dict[str, int] = {}
 
+    keys = {spec.key for spec in plan.grid.runs} | plan.done
+
     def extrapolated(spec: RunSpec) -> float:
         if spec.key.arm not in test_frames:  # counting an arm's test frames is slow: once per arm
             test_frames[spec.key.arm] = len(dataset.rows(spec.key.arm, "test"))
-        return timings[spec.key.method].estimate(spec, test_frames[spec.key.arm])
+        # A run whose policy another run of the grid trains only evaluates (RunSpec.trained_as).
+        trains = spec.trained_as is None or spec.trained_as not in keys
+        return timings[spec.key.method].estimate(spec, test_frames[spec.key.arm], trains)
 
     corrections = measured_corrections(plan, measured, extrapolated, set(timings))
     rows: dict[tuple[str, str], list[int | float]] = {}
@@ -604,18 +657,21 @@ def measured_corrections(
 
     The smoke extrapolation drifts with the load during calibration and with what a smoke budget
     leaves out (measured on these 2 cores: PPO-DE's paper run extrapolated to 1,637 s idle and to
-    2,601 s under load, against 1,790 and 1,908 s of CPU); a finished paper-budget run of the same
-    method at the same budget fields measures the same loop."""
+    2,601 s under load, against 1,795 and 1,918 s of training and evaluation CPU); a finished
+    paper-budget run of the same method at the same budget fields measures the same loop. A run that
+    only evaluated another run's policy (:attr:`RunSpec.trained_as`) is left out."""
     ratios: dict[tuple[str, str | None], list[float]] = {}
     seen: set[tuple[str, str, str]] = set()
     for spec in plan.grid.runs:
         config_key = (spec.key.method, spec.key.variant, spec.key.profile)
         if spec.key not in plan.done or spec.key.method not in calibrated or config_key in seen:
             continue
+        if spec.trained_as is not None:  # may have only evaluated: says nothing of training's speed
+            continue
         seen.add(config_key)
         seconds, guess = measured.get(config_key), extrapolated(spec)
         if seconds is not None and guess > 0:
-            base = spec.key.variant.split(settings.MARK)[0]
+            base = settings.split_variant(spec.key.variant)[0]
             for key in ((spec.key.method, base), (spec.key.method, None)):
                 ratios.setdefault(key, []).append(seconds / guess)
     return {key: (sum(values) / len(values), len(values)) for key, values in ratios.items()}
@@ -623,7 +679,7 @@ def measured_corrections(
 
 def correction(corrections: dict[tuple[str, str | None], tuple[float, int]], spec: RunSpec) -> float:
     """The ratio that corrects ``spec``'s extrapolation: its own variant's, else its method's, else 1."""
-    base = spec.key.variant.split(settings.MARK)[0]
+    base = settings.split_variant(spec.key.variant)[0]
     found = corrections.get((spec.key.method, base)) or corrections.get((spec.key.method, None))
     return found[0] if found else 1.0
 

@@ -191,6 +191,25 @@ def policy_bytes(policy: Policy) -> bytes:
         return path.read_bytes()
 
 
+def policy_from_bytes(data: bytes) -> Policy:
+    """The policy whose file holds ``data`` (the inverse of :func:`policy_bytes`)."""
+    import_policy_types()
+    with tempfile.TemporaryDirectory(prefix="aorbench-policy-") as folder:
+        path = Path(folder) / POLICY_FILE
+        path.write_bytes(data)
+        return load_policy(path)
+
+
+def load_run_curves(root: Path, key: RunKey) -> pd.DataFrame:
+    """The training curves (``curves.csv``) of a complete run."""
+    return pd.read_csv(_checked_folder(root, key) / CURVES_FILE)
+
+
+def load_run_provenance(root: Path, key: RunKey) -> dict[str, Any]:
+    """The ``provenance.json`` of a complete run."""
+    return json.loads((_checked_folder(root, key) / PROVENANCE_FILE).read_text())
+
+
 def write_run(
     root: Path,
     key: RunKey,

@@ -12,7 +12,9 @@ shows up in every table as a configuration of its own; ``ours`` alone is the com
 Runs that a setting does not change are shared: :func:`canonical_setting` maps a setting that
 leaves a configuration as it is to the common protocol (TD3-VTM already trains on T = 12, so its
 ``train-T12`` run is its ``ours`` run; a baseline reads no observation, so it has one run for
-every state encoder; a budget fraction does not touch a baseline).
+every state encoder; a budget fraction does not touch a baseline). A setting that changes only the evaluation
+(:func:`evaluation_only`) keeps its own run folder but trains nothing: its run evaluates the
+policy its common-protocol twin trained (:attr:`~benchmarks.running.grid.RunSpec.trained_as`).
 """
 
 from __future__ import annotations
@@ -132,6 +134,13 @@ def split_variant(name: str) -> tuple[str, Setting]:
     if sep and not setting:
         raise ConfigError(f"variant {name!r} names an empty setting")
     return variant, get_setting(setting) if sep else COMMON
+
+
+def evaluation_only(setting: Setting) -> bool:
+    """Whether ``setting`` changes the evaluation alone (``first-frame``): a method trains under it
+    exactly as under the common protocol (same config, environment and seed), so the harness
+    evaluates the common run's trained policy instead of training the same policy again."""
+    return bool(setting.eval) and not setting.env and not setting.method and setting.budget_fraction == 1.0
 
 
 def join_variant(variant: str, setting: Setting | str) -> str:

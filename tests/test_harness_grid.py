@@ -4,6 +4,7 @@ instance, and a cluster of two nodes started as separate processes)."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import importlib.util
 import json
 import os
@@ -349,3 +350,29 @@ def test_the_whole_smoke_grid(tmp_path):
     runs = results.load_runs(tmp_path / "results" / "runs")
     grid = replicate.plan(replicate.make_parser().parse_args(argv), list(replicate.STUDIES.values()), False)[0].grid
     assert len(runs.groupby(list(results.KEY_FIELDS))) == len(grid.runs)
+
+
+def test_an_evaluation_only_setting_evaluates_the_common_runs_policy(tmp_path):
+    """``default@first-frame`` changes only the evaluation: in a grid with its common twin it trains
+    nothing and evaluates the twin's policy (two rounds through a process pool); alone it trains its
+    own. Both give the same policy file and the same evaluation, so the reuse is the retraining."""
+    both = tmp_path / "both"
+    grid = ["--method", "cem_linear", "--method", "cem_linear:default@first-frame", "--seeds", "2"]
+    assert replicate.main(_args(both, *grid, "--set", "cem_linear.iterations=6", "--workers", "2")) == 0
+    alone = tmp_path / "alone"
+    grid = ["--method", "cem_linear:default@first-frame", "--seeds", "2", "--set", "cem_linear.iterations=6"]
+    assert replicate.main(_args(alone, *grid, "--workers", "1")) == 0
+    reused, retrained = _run_files(both), _run_files(alone)
+    assert len(retrained) == 2 and len(reused) == 4
+    for folder, files in retrained.items():
+        assert reused[folder] == files  # config, evaluation, curves, policy: byte for byte
+        key = results.verify_folder(alone / results.RUNS_SUBFOLDER / folder)
+        twin = dataclasses.replace(key, variant="default").folder_name
+        assert reused[twin][results.POLICY_FILE] == files[results.POLICY_FILE]
+        assert reused[twin][results.EVALUATION_FILE] != files[results.EVALUATION_FILE]  # another protocol
+        provenance = json.loads((both / results.RUNS_SUBFOLDER / folder / results.PROVENANCE_FILE).read_text())
+        assert provenance["trained_as"]["run"] == twin
+        assert provenance["cpu_time_s"]["train"] == 0.0
+        assert provenance["trained_as"]["train_cpu_s"] > 0.0
+        alone_provenance = json.loads((alone / results.RUNS_SUBFOLDER / folder / results.PROVENANCE_FILE).read_text())
+        assert "trained_as" not in alone_provenance and alone_provenance["cpu_time_s"]["train"] > 0.0

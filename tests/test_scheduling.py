@@ -122,11 +122,14 @@ def test_finished_runs_correct_the_extrapolation_of_the_runs_to_do():
     trains as its variant does), else of its method's, else left as it is."""
     from types import SimpleNamespace
 
-    def spec(method: str, variant: str) -> SimpleNamespace:
-        return SimpleNamespace(key=results.RunKey("synth", "0" * 64, "paper", method, variant, "left", 0))
+    def spec(method: str, variant: str, trained_as: results.RunKey | None = None) -> SimpleNamespace:
+        key = results.RunKey("synth", "0" * 64, "paper", method, variant, "left", 0)
+        return SimpleNamespace(key=key, trained_as=trained_as)
 
     finished = [spec("ppo_de", "ILDDE"), spec("ppo_de", "c=0.03"), spec("td3_vtm", "ours"), spec("td3_vtm", "woBC")]
     finished.append(spec("oracle", "default"))  # not calibrated (no runs to do): no ratio
+    # Evaluated woBC's policy instead of training: says nothing of how fast TD3-VTM trains.
+    finished.append(spec("td3_vtm", "woBC@first-frame", trained_as=finished[3].key))
     to_do = {
         "ppo": spec("ppo_de", "full"),
         "ours": spec("td3_vtm", "ours@first-frame"),
@@ -139,6 +142,7 @@ def test_finished_runs_correct_the_extrapolation_of_the_runs_to_do():
     measured = {("ppo_de", "ILDDE", "paper"): 1_800.0, ("ppo_de", "c=0.03", "paper"): 1_920.0}
     measured |= {("td3_vtm", "ours", "paper"): 500.0, ("td3_vtm", "woBC", "paper"): 300.0}
     measured[("oracle", "default", "paper")] = 90.0
+    measured[("td3_vtm", "woBC@first-frame", "paper")] = 5.0
     guesses = {"ppo_de": 2_400.0, "td3_vtm": 400.0, "dql": 200.0, "oracle": 60.0}
     corrections = replicate.measured_corrections(
         plan, measured, lambda s: guesses[s.key.method], calibrated={"ppo_de", "td3_vtm", "dql"}
@@ -151,3 +155,23 @@ def test_finished_runs_correct_the_extrapolation_of_the_runs_to_do():
     assert replicate.correction(corrections, to_do["ours"]) == pytest.approx(1.25)  # its own variant's
     assert replicate.correction(corrections, to_do["ddpg"]) == pytest.approx(1.0)
     assert replicate.correction(corrections, to_do["dql"]) == 1.0  # nothing finished: as extrapolated
+
+
+def test_only_a_learned_method_under_an_evaluation_only_setting_reuses_a_policy():
+    from benchmarks import catalog
+    from benchmarks.profiles import get_profile
+    from benchmarks.running.grid import DatasetRef, resolve_run
+
+    smoke, data = get_profile("smoke"), DatasetRef("synth", "0" * 16)
+
+    def spec(method: str, variant: str):
+        return resolve_run(catalog.get_entry(method), variant, smoke, "left", 3, data, {})
+
+    first_frame = spec("td3_vtm", "ours@first-frame")
+    common = spec("td3_vtm", "ours")
+    assert first_frame.trained_as == common.key
+    assert (first_frame.method_config, first_frame.training_env) == (common.method_config, common.training_env)
+    assert first_frame.eval_config != common.eval_config
+    others = (("td3_vtm", "ours@no-revisit"), ("td3_vtm", "ours@budget-10"), ("random", "default@first-frame"))
+    for method, variant in others:
+        assert spec(method, variant).trained_as is None  # trains under another setting, or trains nothing

@@ -617,7 +617,8 @@ def _cpu_seconds(value: float) -> str:
 def cost_table(runs: pd.DataFrame) -> Table:
     """Wall time per configuration: runs, mean train and evaluation time per run, total, and the mean
     training CPU time per run (the process's, one torch thread: what an idle worker would take when
-    the machine was shared; "n/a" for runs stored before it was recorded)."""
+    the machine was shared; "n/a" for runs stored before it was recorded). A configuration that
+    evaluates another run's policy (an evaluation-only setting, ``@first-frame``) trains 0 s."""
     per_run = runs.drop_duplicates(["method", "variant", "arm", "seed"])
     grouped = (
         per_run.groupby(["method", "variant"], sort=True)

@@ -49,7 +49,7 @@ from aorbench.policy import Policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
 from benchmarks.catalog import get_entry
-from benchmarks.results import RunKey, policy_bytes
+from benchmarks.results import RunKey, policy_bytes, policy_from_bytes
 from benchmarks.running.grid import DatasetRef, RunSpec
 
 PACKAGES = ("torch", "numpy", "pandas", "scipy", "gymnasium", "aorbench")
@@ -155,15 +155,18 @@ def seed_everything(seed: int) -> None:
 def execute_run(
     spec: RunSpec, dataset_ref: DatasetRef, code: dict[str, Any], dataset: BeliefDataset | None = None
 ) -> RunResult:
-    """Train and evaluate one run, deterministically from its key; nothing is written."""
+    """Train and evaluate one run, deterministically from its key; nothing is written. A run with
+    an attached :attr:`~benchmarks.running.grid.RunSpec.trained` policy is only evaluated."""
     set_threads(1)
     key = spec.key
     dataset = _dataset(dataset_ref, dataset)
     entry = get_entry(key.method, spec.module)
     config = config_from_dict(entry.config_cls, spec.method_config)
     seed_everything(key.seed)
-    record = TrainingRecord(show_progress=False)
     eval_config = config_from_dict(EvalConfig, spec.eval_config)
+    if spec.trained is not None:
+        return _evaluate_trained(spec, dataset_ref, code, dataset, eval_config)
+    record = TrainingRecord(show_progress=False)
     if eval_config.validate_every > 0 and entry.training_env is not None:
         record.set_validation(_validator(dataset, key.arm, eval_config), eval_config.validate_every)
     # CPU time beside wall time: on a shared machine a run's wall time measures the load as much as
@@ -183,16 +186,56 @@ def execute_run(
     evaluation = evaluate(policy, _tracks(dataset, key.arm, "test", EnvConfig().belief_floor), eval_config).table
     eval_time = time.perf_counter() - started
     eval_cpu = time.process_time() - started_cpu
-    provenance = {
+    provenance = _provenance(
+        code,
+        dataset_ref,
+        dataset,
+        wall={"train": train_time, "eval": eval_time, "validation": record.validation_seconds},
+        cpu={"train": train_cpu, "eval": eval_cpu, "validation": record.validation_cpu_seconds},
+    )
+    return RunResult(key, evaluation, record.frame(), policy_bytes(policy), provenance)
+
+
+def _evaluate_trained(
+    spec: RunSpec, dataset_ref: DatasetRef, code: dict[str, Any], dataset: BeliefDataset, eval_config: EvalConfig
+) -> RunResult:
+    """Evaluate the policy another run trained (:attr:`RunSpec.trained`) under this run's protocol.
+
+    Nothing is trained, so the training times are 0 and the provenance names the run that trained
+    the policy; the curves are that run's (its validation, if any, under the common protocol)."""
+    assert spec.trained is not None and spec.trained_as is not None
+    policy = policy_from_bytes(spec.trained.policy)
+    started, started_cpu = time.perf_counter(), time.process_time()
+    evaluation = evaluate(policy, _tracks(dataset, spec.key.arm, "test", EnvConfig().belief_floor), eval_config).table
+    eval_time, eval_cpu = time.perf_counter() - started, time.process_time() - started_cpu
+    provenance = _provenance(
+        code,
+        dataset_ref,
+        dataset,
+        wall={"train": 0.0, "eval": eval_time, "validation": 0.0},
+        cpu={"train": 0.0, "eval": eval_cpu, "validation": 0.0},
+    )
+    provenance["trained_as"] = {"run": spec.trained_as.folder_name, "train_cpu_s": spec.trained.train_cpu_s}
+    return RunResult(spec.key, evaluation, spec.trained.curves, spec.trained.policy, provenance)
+
+
+def _provenance(
+    code: dict[str, Any],
+    dataset_ref: DatasetRef,
+    dataset: BeliefDataset,
+    *,
+    wall: dict[str, float],
+    cpu: dict[str, float],
+) -> dict[str, Any]:
+    return {
         "code": code,
         "packages": _versions(),
         "dataset": {"name": dataset_ref.name, "hash": dataset.hash},
         "machine": _machine(),
-        "wall_time_s": {"train": train_time, "eval": eval_time, "validation": record.validation_seconds},
-        "cpu_time_s": {"train": train_cpu, "eval": eval_cpu, "validation": record.validation_cpu_seconds},
+        "wall_time_s": wall,
+        "cpu_time_s": cpu,
         "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    return RunResult(key, evaluation, record.frame(), policy_bytes(policy), provenance)
 
 
 def _validator(dataset: BeliefDataset, arm: str, eval_config: EvalConfig) -> Callable[[Policy], dict[str, float]]:

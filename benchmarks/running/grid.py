@@ -13,6 +13,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
+import pandas as pd
+
 from aorbench.config import config_to_dict, replace_checked
 from aorbench.errors import ConfigError
 from aorbench.evaluate import EvalConfig
@@ -29,7 +31,6 @@ EVAL_PREFIX = "eval"
 for every run, e.g. ``eval.boundary="wrap"``; its seed is always the run's."""
 
 
-
 @dataclass(frozen=True)
 class DatasetRef:
     """The data set of a grid: its name, content hash, and how a worker loads it."""
@@ -39,6 +40,18 @@ class DatasetRef:
     germs_dir: str | None = None
     options: tuple[tuple[str, Any], ...] = ()
     """``--set data.*`` overrides of the build config, as sorted pairs."""
+
+
+@dataclass(frozen=True)
+class TrainedPolicy:
+    """A finished run's trained policy and training record, shipped to the worker that evaluates
+    it under another protocol (workers read no result files)."""
+
+    policy: bytes
+    """The bytes of its policy file (:func:`benchmarks.results.policy_bytes`)."""
+    curves: pd.DataFrame
+    train_cpu_s: float
+    """The CPU seconds its training took (the run that reuses it trains nothing)."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +75,14 @@ class RunSpec:
     env_overrides: dict[str, Any] = dataclasses.field(default_factory=dict)
     """EnvConfig fields a setting (``VARIANT@SETTING``) changes in the method's training environment;
     ``training_env`` already shows them."""
+    trained_as: RunKey | None = None
+    """The run that trains this run's policy, when a setting changes only the evaluation
+    (:func:`benchmarks.settings.evaluation_only`: ``ours@first-frame`` trains as ``ours``, with the same
+    config, environment and seed, so by determinism the same policy). Once that run is finished the
+    driver attaches its policy (:attr:`trained`) and this run only evaluates it; until then, or if it
+    failed, this run trains its own."""
+    trained: TrainedPolicy | None = dataclasses.field(default=None, compare=False, repr=False)
+    """Filled by the driver at dispatch: :attr:`trained_as`'s policy, to evaluate instead of training."""
 
     def stored_config(self, dataset: DatasetRef) -> dict[str, Any]:
         """What ``config.json`` holds besides the key."""
@@ -194,6 +215,9 @@ def resolve_run(
         training_env = config_to_dict(dataclasses.replace(training, env=replace_checked(training.env, env_overrides)))
     eval_overrides = {**settings.eval_overrides(setting, entry.baseline), **(eval_overrides or {})}
     key = RunKey(dataset.name, dataset.hash, profile.name, entry.name, variant, arm, seed)
+    trained_as = None
+    if not entry.baseline and settings.evaluation_only(setting):
+        trained_as = dataclasses.replace(key, variant=settings.split_variant(variant)[0])
     return RunSpec(
         key=key,
         module=entry.module,
@@ -210,6 +234,7 @@ def resolve_run(
         work=work,
         budget_scale=work / smoke_work if smoke_work > 0 else 0.0,
         env_overrides=env_overrides,
+        trained_as=trained_as,
     )
 
 
