@@ -199,6 +199,13 @@ def _baselines() -> dict[str, MethodEntry]:
             eval_overrides=RANDOM_REPEATS,
         ),
         _baseline(
+            "random_full_move",
+            lambda c: baselines.RandomFullMove(),
+            NoParameters,
+            "the largest move, its sign uniform: what an exploded-sigma Gaussian policy does after the clamp",
+            eval_overrides=RANDOM_REPEATS,
+        ),
+        _baseline(
             "sequential",
             lambda c: baselines.Sequential(direction=c.direction),
             SequentialConfig,
@@ -215,7 +222,7 @@ def _baselines() -> dict[str, MethodEntry]:
     return {entry.name: entry for entry in entries}
 
 
-BASELINE_NAMES = ("single_view", "random", "random_discrete", "sequential", "oracle")
+BASELINE_NAMES = ("single_view", "random", "random_discrete", "random_full_move", "sequential", "oracle")
 
 
 @functools.cache

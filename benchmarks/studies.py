@@ -312,6 +312,7 @@ STUDIES: dict[str, Study] = {
                 Entry("single_view", None, "Single view"),
                 Entry("random", None, "Random (continuous)"),
                 Entry("random_discrete", None, "Random (discrete)"),
+                Entry("random_full_move", None, "Random full move (+-512)"),
                 Entry("sequential", None, "Sequential"),
                 Entry("oracle", None, "Oracle (cheats)"),
             ),
