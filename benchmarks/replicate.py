@@ -519,10 +519,11 @@ class Calibration:
             return spec.work
         return math.prod(float(spec.method_config[name]) for name in self.work_fields)
 
-    def estimate(self, spec: RunSpec, test_frames: int, trains: bool = True) -> float:
+    def estimate(self, spec: RunSpec, candidates: int, trains: bool = True) -> float:
         """Seconds of ``spec``: training extrapolated along its work (none if it does not ``trains``:
-        it evaluates another run's policy), evaluation along its number of starting views."""
-        starts = min(spec.eval_config["max_starts"] or test_frames, test_frames) * spec.eval_config.get("repeats", 1)
+        it evaluates another run's policy), evaluation along its number of starting views, of
+        ``candidates`` (the arm's test frames, or its test tracks for first-frame starts)."""
+        starts = min(spec.eval_config["max_starts"] or candidates, candidates) * spec.eval_config.get("repeats", 1)
         training = self.fixed_s + self.per_work_s * self.work(spec) if trains else 0.0
         return training + self.eval_s * starts / self.eval_starts
 
@@ -611,16 +612,19 @@ def estimate_runs(
     to_do = plan.to_do
     measured = _measured_seconds(plan.runs_root)
     timings = calibrate(plan, dataset) if to_do else {}
-    test_frames: dict[str, int] = {}
+    candidates: dict[tuple[str, bool], int] = {}
 
     keys = {spec.key for spec in plan.grid.runs} | plan.done
 
     def extrapolated(spec: RunSpec) -> float:
-        if spec.key.arm not in test_frames:  # counting an arm's test frames is slow: once per arm
-            test_frames[spec.key.arm] = len(dataset.rows(spec.key.arm, "test"))
+        first_frames = spec.eval_config.get("starts") == "first_frame"
+        where = (spec.key.arm, first_frames)
+        if where not in candidates:  # counting an arm's test frames is slow: once per arm
+            rows = dataset.rows(spec.key.arm, "test")
+            candidates[where] = dataset.frames["track"].iloc[rows].nunique() if first_frames else len(rows)
         # A run whose policy another run of the grid trains only evaluates (RunSpec.trained_as).
         trains = spec.trained_as is None or spec.trained_as not in keys
-        return timings[spec.key.method].estimate(spec, test_frames[spec.key.arm], trains)
+        return timings[spec.key.method].estimate(spec, candidates[where], trains)
 
     corrections = measured_corrections(plan, measured, extrapolated, set(timings))
     rows: dict[tuple[str, str], list[int | float]] = {}

@@ -182,11 +182,13 @@ def test_calibrated_estimates_scale_with_work_and_starts(example_registered):
         0
     ]
     own = replicate.Calibration(fixed_s=1.0, per_work_s=0.001, eval_s=2.0, eval_starts=1000, work_fields=None)
-    assert own.estimate(spec, test_frames=10_000) == pytest.approx(1.0 + 0.001 * 10 * 16 * 64 + 2.0 * 2000 / 1000)
+    assert own.estimate(spec, candidates=10_000) == pytest.approx(1.0 + 0.001 * 10 * 16 * 64 + 2.0 * 2000 / 1000)
     fields = replicate.Calibration(
         fixed_s=1.0, per_work_s=0.5, eval_s=2.0, eval_starts=1000, work_fields=("iterations",)
     )
-    assert fields.estimate(spec, test_frames=500) == pytest.approx(1.0 + 0.5 * 10 + 2.0 * 500 / 1000)
+    assert fields.estimate(spec, candidates=500) == pytest.approx(1.0 + 0.5 * 10 + 2.0 * 500 / 1000)
+    # A run that evaluates another run's policy (an evaluation-only setting) pays evaluation only.
+    assert fields.estimate(spec, candidates=500, trains=False) == pytest.approx(2.0 * 500 / 1000)
     assert replicate.makespan([5.0, 4.0, 3.0, 3.0, 1.0], workers=2) == 8.0
 
 
