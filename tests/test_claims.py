@@ -252,6 +252,17 @@ def test_a_claims_comparisons_are_one_holm_family():
     assert all(np.isnan(r.detectable) and r.seeds_needed is None for r in decided.comparisons)
 
 
+def test_one_seed_sizes_no_experiment():
+    """With one seed per configuration there is no std: the comparison is inconclusive and the
+    report names no number of seeds (not "> 10000", which would read as "no effect to find")."""
+    from benchmarks.reporting import tables
+
+    result = evaluate("td3-fig9", runs_table({("td3_vtm", "ours"): [0.61], ("td3_vtm", "uniform"): [0.60]}))
+    assert all(r.verdict is Verdict.INCONCLUSIVE for r in result.comparisons)
+    shown = tables.claims_details([result]).display
+    assert set(shown["seeds"]) == {"1 vs 1"} and set(shown["seeds to detect"]) == {tables.MISSING}
+
+
 def test_probability_of_improvement_beside_each_effect():
     result = evaluate("td3-fig9", runs_table({("td3_vtm", "ours"): SEEDS_WIDE, ("td3_vtm", "uniform"): SEEDS_HIGH}))
     primary = next(r for r in result.comparisons if r.primary)

@@ -273,7 +273,8 @@ def verdict_rules_text() -> list[str]:
         "(MDE, distance from the boundary, at the family's Bonferroni level 0.05 / m) and the seeds per "
         "configuration that would detect the observed effect: a large MDE means too few seeds, a small MDE with "
         "an effect near 0 means no effect to find.",
-        "A configuration with fewer than two seeds has no CI: its comparisons are inconclusive.",
+        "A configuration with fewer than two seeds has no CI: its comparisons are inconclusive, with neither an "
+        "MDE nor a number of seeds (one seed has no std to size them from).",
         "A claim made of several comparisons fails if any fails; reads failed run if a run it needs failed (the "
         "error is listed under Failed runs); is not run if any comparison lacks its runs; holds if all hold; is "
         "inconclusive otherwise. Only the first statistic listed (for accuracy claims, the mean accuracy over "
@@ -322,6 +323,8 @@ def claims_summary(results: Sequence[ClaimResult]) -> Table:
 
 def _seeds_needed(comparison: Any) -> str:
     if comparison.verdict is not Verdict.INCONCLUSIVE or comparison.estimate is None:
+        return MISSING
+    if min(comparison.seeds, default=0) < 2:  # one seed has no std to size a sample from
         return MISSING
     if comparison.seeds_needed is None:
         return f"> {stats.MAX_SEEDS}" if comparison.estimate.value else "never (effect 0)"
