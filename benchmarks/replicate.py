@@ -613,8 +613,7 @@ def estimate_runs(
     measured = _measured_seconds(plan.runs_root)
     timings = calibrate(plan, dataset) if to_do else {}
     candidates: dict[tuple[str, bool], int] = {}
-
-    keys = {spec.key for spec in plan.grid.runs} | plan.done
+    in_grid = {spec.key for spec in plan.grid.runs}
 
     def extrapolated(spec: RunSpec) -> float:
         first_frames = spec.eval_config.get("starts") == "first_frame"
@@ -622,8 +621,9 @@ def estimate_runs(
         if where not in candidates:  # counting an arm's test frames is slow: once per arm
             rows = dataset.rows(spec.key.arm, "test")
             candidates[where] = dataset.frames["track"].iloc[rows].nunique() if first_frames else len(rows)
-        # A run whose policy another run of the grid trains only evaluates (RunSpec.trained_as).
-        trains = spec.trained_as is None or spec.trained_as not in keys
+        # A run whose policy another run trains, in this grid or stored, only evaluates (RunSpec.trained_as).
+        twin = spec.trained_as
+        trains = twin is None or not (twin in in_grid or is_complete(plan.runs_root, twin))
         return timings[spec.key.method].estimate(spec, candidates[where], trains)
 
     corrections = measured_corrections(plan, measured, extrapolated, set(timings))
