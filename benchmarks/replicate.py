@@ -414,11 +414,11 @@ def trained_policy(runs_root: Path, spec: RunSpec) -> TrainedPolicy | None:
     stored = load_run_config(runs_root, twin)
     if (stored.get("method_config"), stored.get("training_env")) != (spec.method_config, spec.training_env):
         return None
-    provenance = load_run_provenance(runs_root, twin)
+    train_cpu = load_run_provenance(runs_root, twin).get("cpu_time_s", {}).get("train")
     return TrainedPolicy(
         policy=(run_folder(runs_root, twin) / POLICY_FILE).read_bytes(),
         curves=load_run_curves(runs_root, twin),
-        train_cpu_s=float(provenance.get("cpu_time_s", {}).get("train", float("nan"))),
+        train_cpu_s=None if train_cpu is None else float(train_cpu),
     )
 
 

@@ -376,3 +376,33 @@ def test_an_evaluation_only_setting_evaluates_the_common_runs_policy(tmp_path):
         assert provenance["trained_as"]["train_cpu_s"] > 0.0
         alone_provenance = json.loads((alone / results.RUNS_SUBFOLDER / folder / results.PROVENANCE_FILE).read_text())
         assert "trained_as" not in alone_provenance and alone_provenance["cpu_time_s"]["train"] > 0.0
+
+
+def test_a_twin_stored_before_cpu_times_were_recorded_is_reused(tmp_path):
+    """A stored twin whose provenance has no CPU times (runs before 2026-12-17) is still reused, and
+    the reusing run's provenance stays valid JSON (no NaN)."""
+    import pandas as pd
+
+    from baselines import RandomContinuous
+    from benchmarks import catalog
+    from benchmarks.profiles import get_profile
+    from benchmarks.running.grid import DatasetRef, resolve_run
+
+    data = DatasetRef("synth", "0" * 64)
+    entry, smoke = catalog.get_entry("td3_vtm"), get_profile("smoke")
+    twin = resolve_run(entry, "ours", smoke, "left", 0, data, {})
+    reusing = resolve_run(entry, "ours@first-frame", smoke, "left", 0, data, {})
+    evaluation = pd.DataFrame({"k": [0], "accuracy": [0.5], "entropy": [1.0], "n_starts": [4]})
+    results.write_run(
+        tmp_path,
+        twin.key,
+        config=twin.stored_config(data),
+        evaluation=evaluation,
+        curves=pd.DataFrame({"step": [1]}),
+        policy=RandomContinuous(),
+        provenance={"wall_time_s": {"train": 3.0, "eval": 1.0}},
+    )
+    trained = replicate.trained_policy(tmp_path, reusing)
+    assert trained is not None and trained.train_cpu_s is None
+    json.dumps({"train_cpu_s": trained.train_cpu_s}, allow_nan=False)
+    assert replicate.trained_policy(tmp_path, twin) is None  # the common run reuses nothing

@@ -50,8 +50,9 @@ class TrainedPolicy:
     policy: bytes
     """The bytes of its policy file (:func:`benchmarks.results.policy_bytes`)."""
     curves: pd.DataFrame
-    train_cpu_s: float
-    """The CPU seconds its training took (the run that reuses it trains nothing)."""
+    train_cpu_s: float | None
+    """The CPU seconds its training took (the run that reuses it trains nothing); None for a run
+    stored before CPU time was recorded (provenance is JSON: no NaN)."""
 
 
 @dataclass(frozen=True)
