@@ -56,7 +56,6 @@ from benchmarks import catalog, gymnasium_studies, settings
 from benchmarks.profiles import PROFILES, Profile, get_profile
 from benchmarks.results import (
     DEFAULT_RESULTS,
-    POLICY_FILE,
     RUNS_SUBFOLDER,
     SCHEDULING_GOAL,
     CorruptRun,
@@ -66,12 +65,9 @@ from benchmarks.results import (
     estimated_runs,
     export_tables,
     is_complete,
-    load_run_config,
-    load_run_curves,
-    load_run_provenance,
+    load_run_training,
     load_runs,
     remove_stale_partials,
-    run_folder,
     run_folders,
     scheduling_floor,
     scheduling_ratio,
@@ -409,15 +405,16 @@ def trained_policy(runs_root: Path, spec: RunSpec) -> TrainedPolicy | None:
     or None: no such run, not finished, or stored with another training config (then ``spec``
     trains its own)."""
     twin = spec.trained_as
-    if twin is None or not is_complete(runs_root, twin):
+    stored = None if twin is None else load_run_training(runs_root, twin)
+    if stored is None:
         return None
-    stored = load_run_config(runs_root, twin)
-    if (stored.get("method_config"), stored.get("training_env")) != (spec.method_config, spec.training_env):
+    trained_with = (stored.config.get("method_config"), stored.config.get("training_env"))
+    if trained_with != (spec.method_config, spec.training_env):
         return None
-    train_cpu = load_run_provenance(runs_root, twin).get("cpu_time_s", {}).get("train")
+    train_cpu = stored.provenance.get("cpu_time_s", {}).get("train")
     return TrainedPolicy(
-        policy=(run_folder(runs_root, twin) / POLICY_FILE).read_bytes(),
-        curves=load_run_curves(runs_root, twin),
+        policy=stored.policy,
+        curves=stored.curves,
         train_cpu_s=None if train_cpu is None else float(train_cpu),
     )
 
@@ -618,7 +615,7 @@ def estimate_runs(
     def extrapolated(spec: RunSpec) -> float:
         first_frames = spec.eval_config.get("starts") == "first_frame"
         where = (spec.key.arm, first_frames)
-        if where not in candidates:  # counting an arm's test frames is slow: once per arm
+        if where not in candidates:  # counting starting views is slow: once per arm and start rule
             rows = dataset.rows(spec.key.arm, "test")
             candidates[where] = dataset.frames["track"].iloc[rows].nunique() if first_frames else len(rows)
         # A run whose policy another run trains, in this grid or stored, only evaluates (RunSpec.trained_as).

@@ -200,16 +200,6 @@ def policy_from_bytes(data: bytes) -> Policy:
         return load_policy(path)
 
 
-def load_run_curves(root: Path, key: RunKey) -> pd.DataFrame:
-    """The training curves (``curves.csv``) of a complete run."""
-    return pd.read_csv(_checked_folder(root, key) / CURVES_FILE)
-
-
-def load_run_provenance(root: Path, key: RunKey) -> dict[str, Any]:
-    """The ``provenance.json`` of a complete run."""
-    return json.loads((_checked_folder(root, key) / PROVENANCE_FILE).read_text())
-
-
 def write_run(
     root: Path,
     key: RunKey,
@@ -366,6 +356,31 @@ def stored_config(folder: Path) -> dict[str, Any]:
 def load_run_config(root: Path, key: RunKey) -> dict[str, Any]:
     """The stored ``config.json`` of a complete run (with its ``key`` entry)."""
     return stored_config(_checked_folder(root, key))
+
+
+@dataclass(frozen=True)
+class StoredTraining:
+    """What a complete run's training left: its stored config, curves, provenance and the bytes
+    of its policy file (read after one verification of the folder)."""
+
+    config: dict[str, Any]
+    curves: pd.DataFrame
+    provenance: dict[str, Any]
+    policy: bytes
+
+
+def load_run_training(root: Path, key: RunKey) -> StoredTraining | None:
+    """The training of a complete run, or None if it has no folder or its folder is corrupt (logged,
+    as :func:`is_complete` does): the folder is verified once, then its files are read."""
+    folder = run_folder(root, key)
+    if not is_complete(root, key):
+        return None
+    return StoredTraining(
+        config=stored_config(folder),
+        curves=pd.read_csv(folder / CURVES_FILE),
+        provenance=json.loads((folder / PROVENANCE_FILE).read_text()),
+        policy=(folder / POLICY_FILE).read_bytes(),
+    )
 
 
 def load_run_policy(root: Path, key: RunKey) -> Policy:

@@ -105,6 +105,12 @@ def test_write_then_load_round_trips(tmp_path):
     assert results.load_run_config(tmp_path, key)["key"]["seed"] == 3
     policy = results.load_run_policy(tmp_path, key)
     assert torch.equal(policy.weights, torch.tensor([1.0, -2.0, 0.5, 0.25]))
+    training = results.load_run_training(tmp_path, key)
+    assert training.config == results.load_run_config(tmp_path, key)
+    assert training.policy == (folder / results.POLICY_FILE).read_bytes()
+    assert training.provenance["wall_time_s"] == {"train": 1.5, "eval": 0.25}
+    assert training.curves["step"].tolist() == [1, 2]
+    assert results.load_run_training(tmp_path, _key(seed=9)) is None
     written = results.export_tables(tmp_path, tmp_path / "tables")
     assert {path.name for path in written} == {
         "all_runs.parquet",
@@ -142,6 +148,7 @@ def test_a_damaged_folder_is_detected_and_replaced(tmp_path, damage, caplog):
     assert key not in results.list_runs(tmp_path)
     with pytest.raises(AorError):
         results.load_run_config(tmp_path, key)
+    assert results.load_run_training(tmp_path, key) is None
     _write(tmp_path, key, offset=0.25)
     assert results.is_complete(tmp_path, key)
     assert results.load_runs(tmp_path).query("seed == 3")["accuracy"].iloc[0] == 0.75
