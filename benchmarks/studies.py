@@ -117,7 +117,15 @@ WHY_METHODS = (
     ("etrpo", None, "E-TRPO"),
     ("dql", None, "DQL"),
 )
-WHY_BOUNDS = (("random", None, "Random"), ("oracle", None, "Oracle (cheats)"))
+#: The bounds each planner is read against: uniform random (the papers' blind baseline, the
+#: verdicts' reference), random full moves (the strongest blind baseline measured here: on synth
+#: it beats uniform random, so "beats random" alone would flatter a planner that only learned to
+#: move far) and the cheating oracle.
+WHY_BOUNDS = (
+    ("random", None, "Random"),
+    ("random_full_move", None, "Random full move"),
+    ("oracle", None, "Oracle (cheats)"),
+)
 #: Baselines the papers' comparison claims name besides random (cheap: nothing to train), so
 #: each claim can be judged under each setting.
 WHY_CLAIM_BASELINES = (

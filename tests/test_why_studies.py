@@ -95,9 +95,9 @@ def test_the_studies_are_listed_and_share_runs():
         assert name in listing
     protocol = resolve(get_study("protocol"))
     pairs = {(entry.method, entry.variant) for entry in protocol}
-    # 4 planners and 5 baselines under 5 settings; TD3-VTM's and PPO-DE's train-T12 runs are their
+    # 4 planners and 6 baselines under 5 settings; TD3-VTM's and PPO-DE's train-T12 runs are their
     # common ones, and so are the baselines' (they train nothing).
-    assert len(protocol) == 45 and len(pairs) == 45 - 2 - 5
+    assert len(protocol) == 50 and len(pairs) == 50 - 2 - 6
     groups = {entry.group for entry in protocol}
     assert len(groups) == 5
 
@@ -149,6 +149,7 @@ HAND = {
     ("etrpo", "e-trpo@first-frame"): [0.5, 0.5, 0.5],
     ("dql", "original@first-frame"): [0.5, 0.5, 0.5],
     ("random", "default@first-frame"): [0.6, 0.6, 0.6],
+    ("random_full_move", "default"): [0.64, 0.66, 0.68],
     ("oracle", "default@first-frame"): [1.0, 1.0, 1.0],
 }
 
@@ -172,6 +173,12 @@ def test_best_planner_per_setting_and_overall_by_hand():
     assert best["candidates"] == 8  # 4 planners x 2 settings with runs of their own
     assert best["confidence"] == pytest.approx(1 - 0.05 / 8)
     assert best["verdict"] == "beats random"
+    # Random full moves were run under the common protocol only: first-frame's pick has no rival there.
+    assert best["full_move_verdict"] == "not run" and math.isnan(best["full_move_difference"])
+    assert common["full_move"] == pytest.approx(0.66) and common["full_move_difference"] == pytest.approx(-0.06)
+    # Welch: standard error sqrt(2 * 0.0004 / 3) = 0.016330 with 4 degrees of freedom, t_{0.975, 4} = 2.776445.
+    assert common["full_move_ci_high"] == pytest.approx(-0.06 + 0.045339, abs=1e-6)
+    assert common["full_move_verdict"] == "trails full moves"
 
 
 def test_the_claims_matrix_reads_each_claim_under_each_setting():

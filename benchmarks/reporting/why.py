@@ -12,7 +12,8 @@ and builds, for the report:
 - per setting, the best learned planner against random: the difference at k = T with its 95% Welch t-interval,
   and the fraction of the random-to-oracle gap it closes; and the best over every setting, whose
   CI is widened for having been picked out of N configurations on the test split (Bonferroni:
-  level 1 - 0.05 / N), so the pick does not make it look better than it is;
+  level 1 - 0.05 / N), so the pick does not make it look better than it is. Both also stand
+  against random full moves (the strongest blind baseline measured), by the same statistic;
 - a short "why" text that states the measured effect of each axis and nothing it did not measure.
 
 Nothing here trains or evaluates; :func:`why_document` returns ``None`` when no run of the
@@ -174,14 +175,37 @@ def _difference(a: np.ndarray, b: np.ndarray, confidence: float) -> tuple[float,
     return estimate.value, estimate.ci_low, estimate.ci_high
 
 
-def _beats(low: float, high: float) -> str:
+def _beats(low: float, high: float, rival: str = "random") -> str:
     if math.isnan(low):
         return "inconclusive (one seed)"
     if low > 0:
-        return "beats random"
+        return f"beats {rival}"
     if high < 0:
-        return "trails random"
+        return f"trails {rival}"
     return "inconclusive"
+
+
+def _against_full_move(item: dict, values: np.ndarray, full_move: np.ndarray, confidence: float) -> None:
+    """Add the comparison with random full moves to ``item`` (NaN and "not run" without its runs)."""
+    if full_move.size:
+        diff, low, high = _difference(values, full_move, confidence)
+        verdict = _beats(low, high, "full moves")
+    else:
+        diff, low, high, verdict = math.nan, math.nan, math.nan, "not run"
+    item.update(
+        full_move=full_move.mean() if full_move.size else math.nan,
+        full_move_difference=diff,
+        full_move_ci_low=low,
+        full_move_ci_high=high,
+        full_move_verdict=verdict,
+    )
+
+
+def _full_move_cell(item: dict) -> str:
+    if item["full_move_verdict"] == "not run":
+        return "not run"
+    interval_text = interval(item["full_move_ci_low"], item["full_move_ci_high"])
+    return f"{number(item['full_move_difference'])} {interval_text}: {item['full_move_verdict']}"
 
 
 def _gap_closed(best: float, random: float, oracle: float) -> float:
@@ -193,7 +217,7 @@ def planner_rows(tables: ResultTables, arm: str) -> list[dict]:
     rows = []
     for setting in all_settings():
         bounds = {label: at_horizon(tables, config(m, v, label, setting), arm) for m, v, label in WHY_BOUNDS}
-        random, oracle = bounds["Random"], bounds["Oracle (cheats)"]
+        random, full_move, oracle = bounds["Random"], bounds["Random full move"], bounds["Oracle (cheats)"]
         for method, variant, label in WHY_METHODS:
             if not catalog.is_available(method):
                 continue
@@ -209,6 +233,7 @@ def planner_rows(tables: ResultTables, arm: str) -> list[dict]:
                     "run": (item.method, item.variant),
                     "values": values,
                     "random": random,
+                    "full_move": full_move,
                     "oracle": oracle,
                 }
             )
@@ -241,6 +266,7 @@ def best_per_setting(tables: ResultTables) -> tuple[Table, list[dict]]:
                 "gap_closed": gap,
                 "seeds": int(best["values"].size),
             }
+            _against_full_move(item, best["values"], best["full_move"], stats.CONFIDENCE)
             data.append(item)
             display.append(
                 {
@@ -253,13 +279,15 @@ def best_per_setting(tables: ResultTables) -> tuple[Table, list[dict]]:
                     "best − random [95% CI]": f"{number(diff)} {interval(low, high)}",
                     "verdict": item["verdict"],
                     "random→oracle gap closed": "—" if math.isnan(gap) else f"{gap:.0%}",
+                    "best − full moves [95% CI]": _full_move_cell(item),
                 }
             )
     table = Table(
         "why_best_per_setting",
         "Per setting, the learned planner with the highest mean test accuracy at k = T against uniform-random "
         "moves under the same setting (difference of means over seeds, 95% Welch t-interval), and the fraction of the "
-        "random-to-oracle gap it closes ((best − random) / (oracle − random))",
+        "random-to-oracle gap it closes ((best − random) / (oracle − random)); last, the same planner against random "
+        "full moves (the strongest blind baseline measured), by the same statistic",
         pd.DataFrame(display),
         pd.DataFrame(data),
     )
@@ -294,6 +322,7 @@ def best_overall(tables: ResultTables) -> tuple[Table, list[dict]]:
             "verdict": _beats(low, high),
             "gap_closed": gap,
         }
+        _against_full_move(item, best["values"], best["full_move"], confidence)
         data.append(item)
         display.append(
             {
@@ -306,13 +335,15 @@ def best_overall(tables: ResultTables) -> tuple[Table, list[dict]]:
                 f"best − random [{confidence:.2%} CI]": f"{number(diff)} {interval(low, high)}",
                 "verdict": item["verdict"],
                 "random→oracle gap closed": "—" if math.isnan(gap) else f"{gap:.0%}",
+                f"best − full moves [{confidence:.2%} CI]": _full_move_cell(item),
             }
         )
     table = Table(
         "why_best_planner",
         "The best learned planner found over every setting of the protocol, state and budget studies. It is picked "
         "on the test split, so its CI against random is widened to the Bonferroni level 1 − 0.05 / N for the N "
-        "configurations it was picked from",
+        "configurations it was picked from; the same holds for its comparison with random full moves (the strongest "
+        "blind baseline measured)",
         pd.DataFrame(display),
         pd.DataFrame(data),
     )
@@ -370,7 +401,7 @@ def axis_figure(tables: ResultTables, study_name: str) -> WhyFigure | None:
     study = get_study(study_name)
     caption = (
         f"{study.title}: test accuracy at k = T (mean over seeds, 95% t-interval) of each learned planner, "
-        "uniform-random moves and the (cheating) oracle under each setting"
+        "uniform-random moves, random full moves and the (cheating) oracle under each setting"
     )
     return WhyFigure(f"why_{study_name}", caption, png, svg, frame)
 
@@ -425,6 +456,12 @@ def why_paragraphs(
             f"{item['verdict']}); it closes "
             + ("an undefined share" if math.isnan(item["gap_closed"]) else f"{item['gap_closed']:.0%}")
             + f" of the gap from random to the oracle ({item['oracle']:.3f})."
+            + (
+                ""
+                if item["full_move_verdict"] == "not run"
+                else f" Against random full moves ({item['full_move']:.3f}): {item['full_move_difference']:+.3f}, "
+                f"CI {interval(item['full_move_ci_low'], item['full_move_ci_high'])}, {item['full_move_verdict']}."
+            )
         )
     paragraphs.append(
         "These are measured effects of each setting on these runs; the report does not assert why a setting moves "
