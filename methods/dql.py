@@ -161,6 +161,11 @@ class Config:
 VARIANTS: dict[str, dict[str, Any]] = {
     "original": {},
     "entropy-reward": {"reward": "entropy"},
+    # The original's SGD moves by 0.1 lr g (dampening 0.9) on a normalised (RMSE) gradient: at the
+    # paper's budget on synth its TD loss stays at its first value (9.6) and Q varies over states by
+    # ~0.01 against ~0.6 across moves, so the greedy move is one constant. Adam at lr 1e-3 (same
+    # schedule) learns a state-dependent Q (spread over states ~19): a diagnostic, not the paper's.
+    "adam": {"optimizer_kind": "adam", "lr": 1e-3},
 }
 DEFAULT_VARIANT = "original"
 

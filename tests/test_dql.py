@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -64,6 +65,18 @@ def test_training_env_is_the_originals():
     assert setup.num_envs == 128 and setup.env.horizon == 5 and setup.env.actions == "discrete"
     assert setup.env.reward == "margin" and setup.env.margin_scale == 10.0
     assert dql.training_env(replace_checked(dql.Config(), dql.VARIANTS["entropy-reward"])).env.reward == "entropy"
+
+
+def test_the_adam_variant_changes_only_the_optimiser():
+    """The diagnostic variant (the original's SGD learns no state-dependent Q at the paper's budget)
+    keeps every other setting of the original, its step-size schedule included."""
+    original, adam = dql.Config(), replace_checked(dql.Config(), dql.VARIANTS["adam"])
+    changed = {
+        field.name
+        for field in dataclasses.fields(dql.Config)
+        if getattr(adam, field.name) != getattr(original, field.name)
+    }
+    assert changed == {"optimizer_kind", "lr"} and (adam.optimizer_kind, adam.lr) == ("adam", 1e-3)
 
 
 def short_train(tracks: TrackSet, seed: int = 0, **overrides) -> tuple[dql.EpsilonGreedyPolicy, TrainingRecord]:
