@@ -193,7 +193,11 @@ INTERPRETATIONS: dict[str, str] = {
         "The original's SGD: m <- 0.9 m + 0.1 lr g; theta <- theta - m - 5e-4 theta. Here PyTorch's SGD with "
         "momentum 0.9 and dampening 0.9 (the same momentum), and weight decay 5e-4 as a coupled L2 term: the "
         "original's decay of 5e-4 per step outside the learning rate would shrink the weights by e^-10 over "
-        "20,000 steps unless the gradient held them."
+        "20,000 steps unless the gradient held them. Measured at the paper's budget on synth: with this "
+        "optimiser the TD loss stays at its first value (9.57) and Q varies over states by ~0.01 against ~0.6 "
+        "between moves, so the policy is one constant move (+512; 0.529 at k = 12 on the validation split). "
+        "Kept, as the original's; the variant 'adam' (Adam at lr 1e-3, the same schedule) learns a "
+        "state-dependent Q (0.640 on the validation split) and shows what the literal reading costs."
     ),
     "epsilon": (
         "Annealed linearly from 1 to 0.1 over the 20,000 iterations, as the original's settings state: "
