@@ -321,3 +321,32 @@ def test_combined_verdict():
 
 def test_every_direction_has_a_stated_rule():
     assert set(stats.VERDICT_RULES) == set(Direction)
+
+
+def test_equivalence_tost_by_hand():
+    """TOST: equivalent iff the 90% t-interval lies inside (-margin, margin)."""
+    from benchmarks.reporting.stats import Estimate, Verdict, equivalence
+
+    # value 0.01, se 0.01, df 10: t_{0.95,10} = 1.8125, 90% CI [-0.0081, 0.0281].
+    near = Estimate(0.01, math.nan, math.nan, se=0.01, df=10.0)
+    assert equivalence(near, margin=0.03) is Verdict.HOLDS
+    assert equivalence(near, margin=0.02) is Verdict.INCONCLUSIVE  # 0.0281 > 0.02
+    far = Estimate(0.1, math.nan, math.nan, se=0.01, df=10.0)  # CI [0.0819, 0.1181]
+    assert equivalence(far, margin=0.05) is Verdict.FAILS
+    assert equivalence(Estimate(0.0, math.nan, math.nan), margin=0.05) is Verdict.INCONCLUSIVE
+
+
+def test_equivalence_tost_size_at_margin():
+    """At a true effect exactly at the margin TOST calls "equivalent" at most alpha of the time."""
+    from benchmarks.reporting.stats import equivalence_decisions
+
+    rng = np.random.default_rng(0)
+    n, margin, draws = 5, 0.5, 20_000
+    a = rng.normal(margin, 1.0, (draws, n))
+    b = rng.normal(0.0, 1.0, (draws, n))
+    value = a.mean(1) - b.mean(1)
+    va, vb = a.var(1, ddof=1) / n, b.var(1, ddof=1) / n
+    se = np.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va**2 / (n - 1) + vb**2 / (n - 1))
+    rate = (equivalence_decisions(value, se, df, margin) == 1).mean()
+    assert rate <= 0.05 + 3 * math.sqrt(0.05 * 0.95 / draws)

@@ -318,6 +318,37 @@ def combine(verdicts: Sequence[Verdict]) -> Verdict:
     return Verdict.INCONCLUSIVE
 
 
+# Equivalence (TOST) -------------------------------------------------------------------------------------
+def equivalence_decisions(
+    value: np.ndarray, se: np.ndarray, df: np.ndarray, margin: float | np.ndarray, alpha: float = ALPHA
+) -> np.ndarray:
+    """Schuirmann's two one-sided tests (TOST) of "|effect| < margin", vectorised: +1 (equivalent),
+    -1 (not equivalent) or 0 (inconclusive) per estimate.
+
+    Equivalent when both one-sided t-tests at level ``alpha`` reject, i.e. the two-sided
+    (1 - 2 alpha) t-interval (90% at alpha = 0.05) lies inside (-margin, margin) (Schuirmann 1987);
+    not equivalent when that interval lies wholly above +margin or wholly below -margin (a
+    one-sided test at ``alpha`` that the effect is beyond the margin); inconclusive otherwise,
+    and wherever the standard error is NaN (a configuration with fewer than two seeds). Each
+    decisive reading is wrong at most ``alpha`` of the time at its own boundary.
+    """
+    value = np.asarray(value, dtype=np.float64)
+    low, high = t_interval(value, np.asarray(se, dtype=np.float64), df, confidence=1.0 - 2.0 * alpha)
+    margin = np.asarray(margin, dtype=np.float64)
+    inside = (low > -margin) & (high < margin)
+    outside = (low > margin) | (high < -margin)
+    return np.where(inside, 1, np.where(outside, -1, 0)).astype(int)
+
+
+def equivalence(estimate: Estimate, margin: float, alpha: float = ALPHA) -> Verdict:
+    """:func:`equivalence_decisions` for one :class:`Estimate`: "holds" (equivalent within
+    +-``margin``), "fails" (shown to differ by more than ``margin``) or "inconclusive"."""
+    if not margin > 0:
+        raise ValueError(f"an equivalence margin must be positive, got {margin}")
+    code = int(equivalence_decisions(estimate.value, estimate.se, estimate.df, margin, alpha))
+    return _CODES[code]
+
+
 # Power -------------------------------------------------------------------------------------------------
 def power(effect: np.ndarray, se: np.ndarray, df: np.ndarray, alpha: float = ALPHA) -> np.ndarray:
     """Probability that a two-sided t-test at level ``alpha`` rejects when the true effect (distance
