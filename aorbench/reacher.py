@@ -17,9 +17,16 @@ up: 128 steps per episode (not Gymnasium's 50), reward = -distance - ||a||^2 (bo
   in [0, 1], flattened (the bridge declares its shape for a CNN).
 
 Actions are continuous (the Box [-1, 1]^2), or each joint takes one of ``bins`` evenly spaced
-values in [-``discrete_range``, ``discrete_range``] and the joints combine into one ``Discrete``
-of bins^2 actions (product space, index = i0 * bins + i1). The thesis code's range is -3..3:
-MuJoCo clips the torque to [-1, 1] while the control penalty uses the raw value.
+values and the joints combine into one ``Discrete`` of bins^2 actions (product space, index =
+i0 * bins + i1). By default the values span the env's own action range (Reacher-v5: [-1, 1], its
+motors' ``ctrlrange``), as the thesis's discretisation formula (sec. 4.3.2) spreads them over the
+action space's bounds; ``discrete_range = 3.0`` is the thesis code's -3..3 (a named variant), of
+which MuJoCo clips every value beyond 1 while the control penalty uses the raw value
+(:func:`discrete_values`, :data:`INTERPRETATIONS`).
+
+:class:`EpisodeQuality` records what a policy does in each episode (the return split into its
+distance and control parts, the final fingertip-target distance, the mean absolute joint
+velocity); :func:`episode_quality` is the same measure as a pure function of one trajectory.
 
 Rendering uses MuJoCo's offscreen context; ``MUJOCO_GL`` defaults to ``egl`` here. Before the
 first render of a process :func:`check_renderer` renders one frame in a child process, so that a
@@ -45,6 +52,29 @@ import gymnasium
 from gymnasium import spaces
 
 OBSERVATIONS = ("feature", "detection", "pixels")
+SUCCESS_TOLERANCE = 0.019
+"""Final fingertip-target distance (m) counted as a success: the fingertip sphere (radius 0.01)
+touches the target sphere (radius 0.009) in Gymnasium's reacher.xml. The thesis's own tolerance,
+0.0001 m (its Alg. 4), is almost never reached; its rate is reported beside this one."""
+THESIS_TOLERANCE = 1e-4
+"""The thesis's success tolerance (Alg. 4, Table 4.2)."""
+INTERPRETATIONS: dict[str, str] = {
+    "discrete_range": (
+        "The thesis (sec. 4.3.2) discretises 'the continuous action space in each dimension' into N values "
+        "{a_min + j (a_max - a_min)/(N - 1)}, j = 0..N-1, of the action's range; Reacher's action space is the "
+        "Box [-1, 1]^2 (reacher.xml: ctrlrange -1.0 1.0 on both motors), so the default spreads the N values "
+        "over [-1, 1]. The thesis's '-3.0 to 3.0 in radian' (same section) is joint 2's angle limit, not a "
+        "torque range. The thesis's code spreads them over -3..3 (variant range-3): MuJoCo clips every torque "
+        "beyond 1, so N = 5 and 7 act as {-1, 0, 1} per joint and 16 of 25, 40 of 49 and 96 of 121 product "
+        "actions repeat another action's torque at a higher control penalty."
+    ),
+    "success": (
+        f"Success: final fingertip-target distance below {SUCCESS_TOLERANCE} m (the two spheres touch); the "
+        f"thesis's tolerance {THESIS_TOLERANCE:g} m is reported beside it. Spinning: the mean absolute velocity "
+        "of the two arm joints (rad/s) over the episode's steps, the 'fast spinning' the control penalty exists "
+        "to prevent (thesis sec. 6.1.1)."
+    ),
+}
 ACTIONS = ("continuous", "discrete")
 RENDER_PACKAGES = {
     "egl": "libegl1 and libgl1-mesa-dri (apt-get install -y libegl1 libgl1-mesa-dri)",
@@ -66,9 +96,12 @@ class ReacherConfig:
     """``continuous`` or ``discrete`` (sec. 4.3.2)."""
     bins: int = 5
     """N, values per joint of the discrete variant (thesis: 5, 7, 11); N^2 actions."""
-    discrete_range: float = 3.0
-    """Unstated in the thesis; its code's joint values run -3..3 (torque clipped to [-1, 1] by
-    MuJoCo, the control penalty on the raw value)."""
+    discrete_range: float | None = None
+    """Half-width of the N values per joint; None: the env's own action range (Reacher-v5:
+    [-1, 1]), the thesis's sec. 4.3.2 formula {a_min + j (a_max - a_min) / (N - 1)} over the
+    action space's bounds. 3.0 is the thesis code's -3..3 (a named variant, ``range-3``): MuJoCo
+    clips the torque to [-1, 1], so N = 5 and 7 act as {-1, 0, 1} per joint while the control
+    penalty charges the raw value (:data:`INTERPRETATIONS`)."""
     episode_steps: int = 128
     """Steps per episode: the thesis's rollout length (Tables 5.2/5.4/5.8) and its code's
     ``max_episode_steps=128``."""
@@ -93,7 +126,7 @@ class ReacherConfig:
             raise AorError(f"unknown action variant {self.actions!r} (choose from {', '.join(ACTIONS)})")
         if self.actions == "discrete" and self.bins < 2:
             raise AorError(f"a discrete action space needs bins N >= 2 per joint, got {self.bins}")
-        if self.discrete_range <= 0:
+        if self.discrete_range is not None and self.discrete_range <= 0:
             raise AorError(f"discrete_range must be positive, got {self.discrete_range}")
         if self.episode_steps < 1:
             raise AorError(f"episode_steps must be >= 1, got {self.episode_steps}")
@@ -281,12 +314,20 @@ class PixelObservation(gymnasium.ObservationWrapper):
         return np.ascontiguousarray(frame.transpose(2, 0, 1), dtype=np.float32) / 255.0
 
 
+def discrete_values(config: ReacherConfig, low: float = -1.0, high: float = 1.0) -> np.ndarray:
+    """The N values per joint: ``bins`` evenly spaced over [low, high] (the env's action range) or,
+    with ``discrete_range`` set, over [-discrete_range, discrete_range]."""
+    if config.discrete_range is not None:
+        low, high = -config.discrete_range, config.discrete_range
+    return np.linspace(low, high, config.bins)
+
+
 class ProductDiscreteActions(gymnasium.ActionWrapper):
     """N values per joint, the joints' product as one Discrete(N^2) (index = i0 * N + i1)."""
 
-    def __init__(self, env: gymnasium.Env, bins: int, value_range: float) -> None:
+    def __init__(self, env: gymnasium.Env, bins: int, values: np.ndarray) -> None:
         super().__init__(env)
-        self.values = np.linspace(-value_range, value_range, bins)
+        self.values = np.asarray(values, dtype=np.float64)
         self.bins = bins
         self.action_space = spaces.Discrete(bins * bins)
 
@@ -302,7 +343,7 @@ def make_reacher(config: ReacherConfig, calibration: np.ndarray | None = None) -
     """One env of the thesis's Reacher in the variant ``config`` names (calibrating if needed)."""
     if config.renders:
         check_renderer()
-    env = make_base(config)
+    env = EpisodeQuality(make_base(config))
     if config.observation == "detection":
         if calibration is None:
             key = (config.detection_size, config.camera_distance, config.calibration_grid)
@@ -317,8 +358,99 @@ def make_reacher(config: ReacherConfig, calibration: np.ndarray | None = None) -
             env, lambda o: np.asarray(o, dtype=np.float32), spaces.Box(-np.inf, np.inf, (10,), np.float32)
         )
     if config.actions == "discrete":
-        env = ProductDiscreteActions(env, config.bins, config.discrete_range)
+        box = env.action_space
+        values = discrete_values(config, float(box.low.min()), float(box.high.max()))
+        env = ProductDiscreteActions(env, config.bins, values)
     return env
+
+
+# What the policy does ------------------------------------------------------------------------------
+QUALITY_FIELDS = ("distance_return", "control_return", "final_distance", "joint_speed")
+
+
+def episode_quality(
+    reward_dist: np.ndarray, reward_ctrl: np.ndarray, final_distance: float, joint_velocity: np.ndarray
+) -> dict[str, float]:
+    """What one episode's policy did: its return split into the distance part (sum of -d) and the
+    control part (sum of -||a||^2), the fingertip-target distance after its last step, and its
+    spinning (mean over steps of the mean absolute velocity of the two arm joints, rad/s)."""
+    speed = np.abs(np.asarray(joint_velocity, dtype=np.float64)).reshape(len(reward_dist), -1)
+    return {
+        "distance_return": float(np.sum(reward_dist)),
+        "control_return": float(np.sum(reward_ctrl)),
+        "final_distance": float(final_distance),
+        "joint_speed": float(speed.mean()) if speed.size else float("nan"),
+    }
+
+
+def quality_summary(episodes: list[dict[str, float]], tolerance: float = SUCCESS_TOLERANCE) -> dict[str, float]:
+    """Means of :func:`episode_quality` over episodes, and the success rates (final distance below
+    ``tolerance`` and below the thesis's 0.0001 m)."""
+    if not episodes:
+        return {name: float("nan") for name in (*QUALITY_FIELDS, "success", "success_thesis")}
+    out = {name: float(np.mean([e[name] for e in episodes])) for name in QUALITY_FIELDS}
+    finals = np.array([e["final_distance"] for e in episodes])
+    out["success"] = float(np.mean(finals < tolerance))
+    out["success_thesis"] = float(np.mean(finals < THESIS_TOLERANCE))
+    return out
+
+
+class EpisodeQuality(gymnasium.Wrapper):
+    """Records :func:`episode_quality` of every finished episode in :attr:`episodes` (it changes
+    nothing the agent sees). Sits right on ``Reacher-v5``, which reports both reward parts in
+    ``info`` (the control part on the raw action, before MuJoCo clips it)."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        self.episodes: list[dict[str, float]] = []
+        self._dist: list[float] = []
+        self._ctrl: list[float] = []
+        self._speed: list[np.ndarray] = []
+
+    def reset(self, **kwargs):
+        self._dist, self._ctrl, self._speed = [], [], []
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        base = self.env.unwrapped
+        self._dist.append(float(info["reward_dist"]))
+        self._ctrl.append(float(info["reward_ctrl"]))
+        self._speed.append(np.array(base.data.qvel[:2], dtype=np.float64))
+        if terminated or truncated:
+            final = float(np.linalg.norm(base.get_body_com("fingertip") - base.get_body_com("target")))
+            self.episodes.append(
+                episode_quality(np.array(self._dist), np.array(self._ctrl), final, np.array(self._speed))
+            )
+        return obs, reward, terminated, truncated, info
+
+
+def find_wrapper(env: Any, kind: type) -> Any:
+    """The first wrapper of type ``kind`` in ``env``'s chain (None if there is none)."""
+    while env is not None:
+        if isinstance(env, kind):
+            return env
+        env = getattr(env, "env", None)
+    return None
+
+
+def random_return(config: ReacherConfig, episodes: int = 20, seed: int = 0) -> float:
+    """Mean return of the uniformly random policy on ``config``'s action set (feature observations:
+    the observation does not change a random policy's return): the return scale the thesis claims'
+    margins are relative to."""
+    config = ReacherConfig(**{**config.__dict__, "observation": "feature"})
+    env = make_reacher(config)
+    env.action_space.seed(seed)
+    total = 0.0
+    for episode in range(episodes):
+        env.reset(seed=seed + episode)
+        done = False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            total += float(reward)
+            done = terminated or truncated
+    env.close()
+    return total / episodes
 
 
 def detection_report(config: ReacherConfig, resets: int = 1000, seed: int = 0) -> dict[str, float]:

@@ -2,15 +2,26 @@
 
     python -m benchmarks.ablation thesis-reacher --profile quick
     python -m benchmarks.thesis --profile smoke            # the same entry point
+    python -m benchmarks.thesis --profile paper --cells 'dqn-feature-*,ddpg-*-continuous' --dry-run
 
 Every cell of Tables 6.1-6.4 (algorithm x observation x N) is trained with the suite's own
 methods through :class:`aorbench.gym_bridge.GymVecEnv` on :func:`aorbench.reacher.make_reacher`,
 with the thesis's networks and hyper-parameters (its Tables 5.1-5.8; gaps filled as
 :data:`INTERPRETATIONS` says): DQN is :mod:`methods.dql`, DDPG is :mod:`methods.td3_vtm`'s
 ``ddpg`` variant, PPO is :mod:`methods.ppo`. A run stores every training episode's return (the
-learning curve), its wall time and, for ``detection``, the detector's counts; a finished run is
-never redone. The report (:mod:`benchmarks.reporting.thesis_report`) then builds the tables beside the
-thesis's numbers, the figures and the claims.
+learning curve) with what the policy did in each (:class:`aorbench.reacher.EpisodeQuality`), the
+greedy return of ``Profile.eval_episodes`` episodes on held-out targets with the same measures,
+its wall time and, for ``detection``, the detector's counts over every training step; a finished
+run is never redone. Each run stores its protocol (:func:`protocol`: the variant's action values,
+the evaluation); a runs folder holding runs of another protocol is refused, so a changed protocol
+never mixes with stored runs.
+
+Results: ``--results R`` stores the runs in ``R/thesis/<profile>`` (``R/thesis/<profile>-<variant>``
+for a named variant, e.g. ``--variant range-3``, the thesis code's -3..3 action values) and writes
+the report to ``--report-dir``; ``--out`` (the thesis folder itself, ``R/thesis``) is deprecated.
+``--dry-run`` lists the runs to do with their estimated core-seconds (from stored runs' measured
+seconds per step) and trains nothing. The report (:mod:`benchmarks.reporting.thesis_report`)
+builds the tables beside the thesis's numbers, the figures and the claims.
 
 Profiles: ``smoke`` (CI: one seed, a few hundred steps, one cell per table plus one detection run
 and two pixel runs, DQN's and PPO's, on 40x40 frames), ``quick`` (every cell, 2 seeds, 5,120 steps
@@ -43,16 +54,31 @@ import torch
 from aorbench.errors import AorError, cli_entry
 from aorbench.gym_bridge import GymVecEnv
 from aorbench.nn import set_threads
-from aorbench.reacher import DetectedTarget, ReacherConfig, detection_report, make_reacher
+from aorbench.reacher import (
+    DetectedTarget,
+    EpisodeQuality,
+    ReacherConfig,
+    detection_report,
+    find_wrapper,
+    make_reacher,
+    random_return,
+)
 from aorbench.record import TrainingRecord
 from benchmarks.thesis_study import (
+    BINS,
+    DEFAULT_VARIANT,
+    EVAL_SEED_OFFSET,
     PROFILES,
+    VARIANTS,
     Cell,
     Profile,
     all_cells,
     budget,
     warmup,
 )
+
+PROTOCOL_VERSION = 2
+"""Bumped when what a run stores or how it is scored changes (2: greedy evaluation, policy quality)."""
 
 
 def train_cell(
@@ -120,6 +146,7 @@ def train_cell(
 
     config = ppo.Config(
         actor_activation="relu" if cell.bins else "tanh",
+        mean_activation="tanh",  # Table 5.5: the continuous actor's output layer is Tanh
         critic_activation="tanh",
         num_envs=env.num_envs,
         rollout_steps=128,
@@ -142,22 +169,78 @@ def num_copies(cell: Cell) -> int:
     return 5 if cell.algo == "ppo" else 1
 
 
-def run_cell(cell: Cell, profile: Profile, seed: int) -> dict[str, Any]:
-    """One training run; its episodes, wall time and detection counts."""
+def reacher_config(cell: Cell, profile: Profile, variant: str = DEFAULT_VARIANT) -> ReacherConfig:
+    """The cell's Reacher under the study's protocol variant."""
+    return ReacherConfig(
+        observation=cell.observation,
+        actions="discrete" if cell.bins else "continuous",
+        bins=cell.bins or 5,
+        frame_size=profile.frame_size,
+        **VARIANTS[variant],
+    )
+
+
+def protocol(profile: Profile, variant: str = DEFAULT_VARIANT) -> dict[str, Any]:
+    """What a stored run of the study was trained and scored under (stored in every run)."""
+    return {
+        "version": PROTOCOL_VERSION,
+        "variant": variant,
+        **VARIANTS[variant],
+        "eval_episodes": profile.eval_episodes,
+        "eval_seed_offset": EVAL_SEED_OFFSET,
+    }
+
+
+def greedy_act(policy: Any):
+    """``obs -> actions`` of the trained policy without exploration: DQN's argmax Q (whatever its
+    epsilon), DDPG's actor (no noise), PPO's mean or most probable action."""
+    from methods import dql, ppo
+
+    if isinstance(policy, dql.EpsilonGreedyPolicy):
+        return lambda obs: policy.q(obs).argmax(-1)
+    if isinstance(policy, ppo.PPOPolicy):
+        if policy.action != "mean":
+            raise AorError(f"greedy evaluation needs PPO's mean action, the policy plays {policy.action!r}")
+        return lambda obs: policy.act(obs, None, torch.Generator())
+    return lambda obs: policy.act(obs, None, torch.Generator())  # td3_vtm's actor: deterministic
+
+
+def evaluate_greedy(act, make_env, episodes: int, seed: int) -> dict[str, Any]:
+    """``episodes`` episodes side by side (envs seeded ``seed``..) under ``act``: their returns and
+    what the policy did in each (:class:`~aorbench.reacher.EpisodeQuality`); detection counts too."""
+    env = GymVecEnv(make_env, num_envs=episodes, seed=seed)
+    obs = env.reset()
+    with torch.no_grad():
+        for _ in range(env.horizon):
+            obs = env.step(act(obs)).obs
+            if bool(env.done.all()):
+                break
+    if len(env.episodes) != episodes:
+        raise AorError(f"greedy evaluation: {len(env.episodes)} of {episodes} episodes ended within the horizon")
+    out: dict[str, Any] = {"returns": [float(x) for x in env.episodes.returns()]}
+    out["quality"] = [q for e in env.vec.envs for q in find_wrapper(e, EpisodeQuality).episodes]
+    detected = [w for w in (find_wrapper(e, DetectedTarget) for e in env.vec.envs) if w is not None]
+    if detected:
+        out["detection"] = {
+            "steps": sum(w.stats.steps for w in detected),
+            "fallbacks": sum(w.stats.missed for w in detected),
+        }
+    env.close()
+    return out
+
+
+def run_cell(cell: Cell, profile: Profile, seed: int, variant: str = DEFAULT_VARIANT) -> dict[str, Any]:
+    """One training run; its episodes (return and policy quality), greedy evaluation, wall time and
+    detection counts."""
     set_threads(1)
     # The methods draw from their own generators; torch's global one is seeded per run too, so that
     # no library draw makes a run's numbers depend on what the process ran before it.
     torch.manual_seed(seed)
     steps = budget(cell, profile)
-    reacher = ReacherConfig(
-        observation=cell.observation,
-        actions="discrete" if cell.bins else "continuous",
-        bins=cell.bins or 5,
-        frame_size=profile.frame_size,
-    )
+    reacher = reacher_config(cell, profile, variant)
     env = GymVecEnv(lambda: make_reacher(reacher), num_envs=num_copies(cell), seed=seed)
     start = time.perf_counter()
-    train_cell(cell, env, steps, seed, profile.pixel_buffer, warmup(cell, profile))
+    policy = train_cell(cell, env, steps, seed, profile.pixel_buffer, warmup(cell, profile))
     wall = time.perf_counter() - start
     row: dict[str, Any] = {
         "cell": cell.name,
@@ -171,32 +254,42 @@ def run_cell(cell: Cell, profile: Profile, seed: int) -> dict[str, Any]:
         "frame_size": profile.frame_size if cell.observation == "pixels" else None,
         "episode_steps": [int(x) for x in env.episodes.steps()],
         "episode_returns": [float(x) for x in env.episodes.returns()],
+        "protocol": protocol(profile, variant),
     }
+    # Each copy's episodes in the order they ended, merged by when they ended (the copies step together).
+    quality = [find_wrapper(e, EpisodeQuality).episodes for e in env.vec.envs]
+    row["episode_quality"] = _merge_by_end(quality, len(env.episodes))
     if cell.observation == "detection":
-        found = [w for w in (_find(e, DetectedTarget) for e in env.vec.envs) if w is not None]
+        found = [w for w in (find_wrapper(e, DetectedTarget) for e in env.vec.envs) if w is not None]
         row["detection"] = {
             "steps": sum(w.stats.steps for w in found),
             "fallbacks": sum(w.stats.missed for w in found),
             "mean_error_m": float(np.mean([e for w in found for e in w.stats.errors] or [np.nan])),
         }
     env.close()
+    start = time.perf_counter()
+    row["greedy"] = evaluate_greedy(
+        greedy_act(policy), lambda: make_reacher(reacher), profile.eval_episodes, EVAL_SEED_OFFSET + seed
+    )
+    row["greedy"]["wall_s"] = time.perf_counter() - start
     return row
 
 
-def _find(env, kind):
-    while env is not None:
-        if isinstance(env, kind):
-            return env
-        env = getattr(env, "env", None)
-    return None
+def _merge_by_end(per_copy: list[list[dict[str, float]]], expected: int) -> list[dict[str, float]]:
+    """The copies' episode records in the order the episodes ended (copies step in lock step, so
+    copy i's j-th episode ends at its j-th truncation: Reacher's episodes all last 128 steps)."""
+    merged = [c[j] for j in range(max(map(len, per_copy), default=0)) for c in per_copy if j < len(c)]
+    return merged[:expected]
 
 
-def _train_and_store(cell: Cell, profile: Profile, seed: int, runs: Path) -> dict[str, Any]:
+def _train_and_store(
+    cell: Cell, profile: Profile, seed: int, runs: Path, variant: str = DEFAULT_VARIANT
+) -> dict[str, Any]:
     """One run, written atomically to ``runs``; its row, or for a run that raised, its failure record
     (cell, seed, one-line error, traceback): one run's failure never stops the others."""
     path = runs / f"{cell.name}-seed{seed}.json"
     try:
-        row = run_cell(cell, profile, seed)
+        row = run_cell(cell, profile, seed, variant)
     except Exception as error:
         message = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}".rstrip(": ")
         return {"cell": cell.name, "seed": seed, "error": message, "traceback": traceback.format_exc()}
@@ -220,23 +313,109 @@ def _report(outcome: dict[str, Any], failed_dir: Path) -> None:
     print(f"{outcome['cell']} seed {outcome['seed']}: {steps} steps in {seconds:.0f} s", flush=True)
 
 
-def run_study(
-    profile_name: str, out: Path, report_dir: Path, only: str | None = None, workers: int | None = None
-) -> int:
-    """Train the profile's cells (``only``: comma-separated shell patterns of cell names) with
-    ``workers`` processes (default: the profile's, else one per CPU core), then build the report
-    from every run stored for the profile."""
-    if profile_name not in PROFILES:
-        raise AorError(f"unknown profile {profile_name!r} (choose from {', '.join(PROFILES)})")
+def runs_folder(out: Path, profile_name: str, variant: str = DEFAULT_VARIANT) -> Path:
+    """Where a profile's runs of a protocol variant are stored inside the thesis folder ``out``."""
+    return out / (profile_name if variant == DEFAULT_VARIANT else f"{profile_name}-{variant}")
+
+
+def check_protocol(runs: Path, expected: dict[str, Any]) -> None:
+    """Refuse a runs folder holding a run trained under another protocol (one line naming it)."""
+    for path in sorted(runs.glob("*-seed*.json")):
+        stored = json.loads(path.read_text()).get("protocol")
+        if stored != expected:
+            raise AorError(
+                f"{path} was trained under another protocol ({stored or 'before protocol 2'}, now {expected}): "
+                "give the study a new --results folder, or delete that folder's runs"
+            )
+
+
+def select_cells(profile_name: str, only: str | None) -> list[Cell]:
     profile = PROFILES[profile_name]
-    runs = out / profile_name
-    runs.mkdir(parents=True, exist_ok=True)
     cells = [c for c in all_cells() if c.runnable and (profile.cells is None or c.name in profile.cells)]
     if only:
         patterns = only.split(",")
         cells = [c for c in cells if any(fnmatch.fnmatch(c.name, p) for p in patterns)]
         if not cells:
             raise AorError(f"--cells {only!r} matches no cell of profile {profile_name!r}")
+    return cells
+
+
+def write_scales(runs: Path, variant: str = DEFAULT_VARIANT) -> dict[str, float]:
+    """The return of the uniformly random policy per action set (continuous, N = 5, 7, 11) under the
+    variant, measured once per runs folder on 20 episodes (``scales.json``): the return scale the
+    claims' margins are relative to."""
+    path = runs / "scales.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    base = VARIANTS[variant]
+    scales = {"continuous": random_return(ReacherConfig(actions="continuous", **base))}
+    for bins in BINS:
+        scales[f"N{bins}"] = random_return(ReacherConfig(actions="discrete", bins=bins, **base))
+    path.write_text(json.dumps(scales, indent=1))
+    return scales
+
+
+def estimate_cell_seconds(cell: Cell, profile_name: str, out: Path) -> float | None:
+    """Estimated wall seconds of one run of ``cell`` at the profile, single-threaded: the mean
+    measured seconds per step of its stored runs in any folder of ``out`` (training and greedy
+    evaluation; a pixel run timed at another frame size scaled by the pixel counts), times the
+    profile's steps; None if the cell never ran here."""
+    profile = PROFILES[profile_name]
+    rates = []
+    for path in sorted(out.glob(f"*/{cell.name}-seed*.json")):
+        row = json.loads(path.read_text())
+        seconds = row["wall_s"] + row.get("greedy", {}).get("wall_s", 0.0)
+        rate = seconds / max(row["steps"], 1)
+        if cell.observation == "pixels" and row.get("frame_size"):
+            rate *= (profile.frame_size / row["frame_size"]) ** 2
+        rates.append(rate)
+    return float(np.mean(rates)) * budget(cell, profile) if rates else None
+
+
+def dry_run(profile_name: str, out: Path, only: str | None, variant: str, workers: int | None) -> int:
+    """List the runs left to do and their estimated core-seconds; train nothing."""
+    profile = PROFILES[profile_name]
+    runs = runs_folder(out, profile_name, variant)
+    total, untimed, lines = 0.0, 0, []
+    for cell in select_cells(profile_name, only):
+        todo = [s for s in profile.seeds if not (runs / f"{cell.name}-seed{s}.json").exists()]
+        seconds = estimate_cell_seconds(cell, profile_name, out)
+        cost = "never timed here" if seconds is None else f"est. {seconds / 3600:.2f} core-h each"
+        done = len(profile.seeds) - len(todo)
+        lines.append(f"{cell.name}: {done} done, {len(todo)} to do ({budget(cell, profile)} steps; {cost})")
+        if seconds is None:
+            untimed += len(todo)
+        else:
+            total += seconds * len(todo)
+    print("\n".join(lines))
+    cores = max(1, workers or profile.workers or os.cpu_count() or 1)
+    extra = f" + {untimed} run(s) never timed here" if untimed else ""
+    print(f"total: est. {total / 3600:.2f} core-hours{extra}; about {total / 3600 / cores:.2f} h on {cores} worker(s)")
+    print(f"runs folder: {runs}")
+    return 0
+
+
+def run_study(
+    profile_name: str,
+    out: Path,
+    report_dir: Path,
+    only: str | None = None,
+    workers: int | None = None,
+    variant: str = DEFAULT_VARIANT,
+) -> int:
+    """Train the profile's cells (``only``: comma-separated shell patterns of cell names) with
+    ``workers`` processes (default: the profile's, else one per CPU core), then build the report
+    from every run stored for the profile and variant (the thesis folder ``out``)."""
+    if profile_name not in PROFILES:
+        raise AorError(f"unknown profile {profile_name!r} (choose from {', '.join(PROFILES)})")
+    if variant not in VARIANTS:
+        raise AorError(f"unknown variant {variant!r} (choose from {', '.join(VARIANTS)})")
+    profile = PROFILES[profile_name]
+    runs = runs_folder(out, profile_name, variant)
+    cells = select_cells(profile_name, only)
+    runs.mkdir(parents=True, exist_ok=True)
+    check_protocol(runs, protocol(profile, variant))
+    write_scales(runs, variant)
     detection_path = runs / "detection.json"
     if not detection_path.exists():
         start = time.perf_counter()
@@ -253,19 +432,19 @@ def run_study(
     workers = max(1, min(workers or profile.workers or os.cpu_count() or 1, len(pending) or 1))
     outcomes = []
     if workers == 1:
-        outcomes = [_train_and_store(cell, profile, seed, runs) for cell, seed in pending]
+        outcomes = [_train_and_store(cell, profile, seed, runs, variant) for cell, seed in pending]
         for outcome in outcomes:
             _report(outcome, failed_dir)
     else:
         # One process per run at a time (spawned: no renderer state is inherited); every run is
         # seeded and single-threaded, so its numbers do not depend on the number of workers.
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for done in as_completed([pool.submit(_train_and_store, c, profile, s, runs) for c, s in pending]):
+            for done in as_completed([pool.submit(_train_and_store, c, profile, s, runs, variant) for c, s in pending]):
                 outcomes.append(done.result())
                 _report(outcomes[-1], failed_dir)
     failures = sum("error" in outcome for outcome in outcomes)
-    thesis_report.build(runs, report_dir / profile_name)
-    print(f"report: {report_dir / profile_name / 'report.md'}")
+    thesis_report.build(runs, report_dir / runs.name)
+    print(f"report: {report_dir / runs.name / 'report.md'}")
     return 1 if failures else 0
 
 
@@ -273,14 +452,35 @@ def run_study(
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.thesis", description=__doc__.split("\n\n")[0])
     parser.add_argument("--profile", default="quick", help=f"one of {', '.join(PROFILES)}")
-    parser.add_argument("--out", type=Path, default=Path("results/thesis"))
+    parser.add_argument(
+        "--results", type=Path, default=Path("results"), help="results folder: runs in RESULTS/thesis/<profile>"
+    )
+    parser.add_argument("--out", type=Path, help="deprecated: the thesis folder itself (RESULTS/thesis); use --results")
     parser.add_argument("--report-dir", type=Path, default=Path("paper_tables/thesis"))
     parser.add_argument("--cells", help="only these cells: comma-separated patterns, e.g. 'ppo-*,dqn-feature-*'")
     parser.add_argument("--workers", type=int, help="runs trained at once (default: smoke 1, else one per core)")
+    parser.add_argument(
+        "--variant",
+        default=DEFAULT_VARIANT,
+        help=f"protocol variant: {', '.join(VARIANTS)} (default {DEFAULT_VARIANT})",
+    )
+    parser.add_argument(
+        "--dry-run", action="store_true", help="list the runs to do and their estimated cost; train nothing"
+    )
     args = parser.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         raise AorError(f"--workers must be >= 1, got {args.workers}")
-    return run_study(args.profile, args.out, args.report_dir, args.cells, args.workers)
+    if args.profile not in PROFILES:
+        raise AorError(f"unknown profile {args.profile!r} (choose from {', '.join(PROFILES)})")
+    if args.variant not in VARIANTS:
+        raise AorError(f"unknown variant {args.variant!r} (choose from {', '.join(VARIANTS)})")
+    out = args.results / "thesis"
+    if args.out is not None:
+        print("note: --out is deprecated, use --results (its thesis/ subfolder is the old --out)", file=sys.stderr)
+        out = args.out
+    if args.dry_run:
+        return dry_run(args.profile, out, args.cells, args.variant, args.workers)
+    return run_study(args.profile, out, args.report_dir, args.cells, args.workers, args.variant)
 
 
 if __name__ == "__main__":

@@ -35,6 +35,24 @@ THESIS_NUMBERS: dict[tuple[str, str, int], float | None] = {
 #: Tables 6.1-6.4 runs today: DQL and TD3-VTM's DDPG take a CNN trunk (``Config.trunk``).
 NOT_RUNNABLE: dict[tuple[str, str], str] = {}
 
+EPISODE_STEPS = 128
+"""Steps per Reacher episode (the thesis's rollout length, Tables 5.2/5.4/5.8)."""
+STATED_BUDGETS: dict[str, int] = {"dqn": 10_000 * EPISODE_STEPS, "ddpg": 1_000_000, "ppo": 1_000_000}
+"""The budgets the thesis's tables state, in environment steps: DDPG and PPO 1e6 steps (Tables 5.4,
+5.8); DQN '1e4 training epochs' (Table 5.2) read as 1e4 rollouts of 128 steps (its target is
+updated 'every epoch', its rollout length is 128), 1.28e6 steps (INTERPRETATIONS' ``dqn_budget``)."""
+
+VARIANTS: dict[str, dict[str, object]] = {
+    "env-range": {"discrete_range": None},
+    "range-3": {"discrete_range": 3.0},
+}
+"""Protocol variants of the whole study (``--variant``): the discrete values over the env's own
+action range (default), or over the thesis code's -3..3 (INTERPRETATIONS' ``discrete_range``)."""
+DEFAULT_VARIANT = "env-range"
+EVAL_SEED_OFFSET = 1_000_000
+"""Greedy evaluation episodes run on envs seeded ``EVAL_SEED_OFFSET + seed``: targets the run never
+trained on (training copies are seeded ``seed .. seed + copies - 1``)."""
+
 INTERPRETATIONS: dict[str, str] = {
     "dqn": (
         "Table 5.1: Q network 64-32-16 ReLU, gamma 0.95, replay 1e6 (capped at the run's steps), batch 32, "
@@ -55,15 +73,42 @@ INTERPRETATIONS: dict[str, str] = {
         "Frames kept as uint8 in the replay."
     ),
     "ppo": (
-        "Tables 5.5-5.8: actor 64-64 tanh (continuous, Gaussian with a state-independent learned log sigma) or "
-        "ReLU (discrete), critic 64-64 tanh, lr 2.5e-4 (Adam), 10 epochs, value coefficient 1, clip 0.2, "
+        "Tables 5.5-5.8: actor 64-64 tanh (continuous, Gaussian with a state-independent learned log sigma, "
+        "its mean through Table 5.5's Tanh output: ppo.Config.mean_activation = 'tanh') or ReLU (discrete), "
+        "critic 64-64 tanh, lr 2.5e-4 (Adam), 10 epochs, value coefficient 1, clip 0.2, "
         "gradient clip 5, entropy 0.01, gamma 0.99, rollouts of 128 steps. Unstated, chosen: GAE lambda 0.95; "
         "'batch 160' read as the minibatch, with 5 copies so that a rollout (640 steps) splits into 4 of them; "
         "images through the Nature-DQN CNN (the thesis code's PPO trunk)."
     ),
+    "discrete_range": (
+        "Default: the N values per joint span the env's own action range, [-1, 1] on Reacher-v5 (its motors' "
+        "ctrlrange), as the thesis's sec. 4.3.2 formula {a_min + j (a_max - a_min)/(N - 1)} spreads them over "
+        "'the continuous action space in each dimension'. The '-3.0 to 3.0 in radian' of the same section is "
+        "joint 2's angle limit. Variant range-3 (--variant range-3) spreads them over -3..3 as the thesis's "
+        "code does: MuJoCo clips the torque to [-1, 1], so N = 5 and 7 both act as {-1, 0, 1} per joint and "
+        "16 of 25, 40 of 49 and 96 of 121 product actions repeat another's torque at a higher control penalty."
+    ),
+    "dqn_budget": (
+        "Table 5.2 gives DQN '1e4 training epochs', a target update 'every epoch' and a rollout length of 128; "
+        "an epoch read as one 128-step rollout makes 1.28e6 steps, in line with the 1e6 steps of Tables 5.4 "
+        "and 5.8. The thesis author's public code trains the other "
+        "algorithms 1e5 steps (PPO continuous 5e5), and the text says pixels learn 'within 1e5 steps': the "
+        "paper profile gives DQN 1e5 steps as well (781 epochs), and the claims' budget column reads each run "
+        "against the stated budget (DQN 1.28e6, DDPG and PPO 1e6) with the code's 1e5 beside it."
+    ),
     "converged_value": (
-        "The mean return of the last K training episodes (K per table: 25, 100, 50, 100). A run with fewer "
-        "than 4K episodes (the quick and smoke profiles) uses its last quarter instead, and the table says so."
+        "The mean return of the last K training episodes (K per table: 25, 100, 50, 100), the thesis's measure: "
+        "it includes the exploration (DQN's epsilon 0.1, DDPG's noise, PPO's sampling). A run with fewer "
+        "than 4K episodes (the quick and smoke profiles) uses its last quarter instead, and the table says so. "
+        "Beside it: the greedy return (no exploration: DQN argmax Q, DDPG's actor, PPO's mean or most probable "
+        "action) of Profile.eval_episodes episodes on held-out targets (envs seeded 1e6 + seed)."
+    ),
+    "policy_quality": (
+        "Per cell, on the greedy episodes and on the last K training episodes: the return split into its "
+        "distance part (sum of -d) and control part (sum of -||a||^2), the final fingertip-target distance, "
+        "the success rate (final distance < 0.019 m, the two spheres touching; the thesis's 0.0001 m beside "
+        "it), and the mean absolute joint velocity (rad/s), the 'fast spinning' of sec. 6.1.1. The detector's "
+        "fallback rate is counted over every training step, not only at reset."
     ),
     "sample_efficiency": (
         "Undefined in the thesis. Used here: the area under the learning curve (the mean of all training "
@@ -139,6 +184,8 @@ class Profile:
     uint8 frame: 1e5 transitions of 256x256x3 frames would hold 39 GB."""
     workers: int | None = None
     """Runs trained at once, one process each (None: one per CPU core); results do not depend on it."""
+    eval_episodes: int = 50
+    """Greedy evaluation episodes per run, on held-out targets (:data:`EVAL_SEED_OFFSET`)."""
 
 
 PROFILES: dict[str, Profile] = {
@@ -148,6 +195,7 @@ PROFILES: dict[str, Profile] = {
         frame_size=40,
         detection_resets=20,
         workers=1,
+        eval_episodes=4,
         cells=(
             "dqn-feature-N5",
             "dqn-detection-N5",
@@ -164,6 +212,7 @@ PROFILES: dict[str, Profile] = {
         frame_size=64,
         detection_resets=1_000,
         pixel_steps={"dqn": 1_280, "ddpg": 640, "ppo": 1_280, "ppo-continuous": 1_280},
+        eval_episodes=20,
     ),
     "paper": Profile(
         seeds=THESIS_SEEDS,
@@ -173,6 +222,11 @@ PROFILES: dict[str, Profile] = {
         pixel_buffer=20_000,
     ),
 }
+
+
+def stated_budget(cell: Cell) -> int:
+    """The budget the thesis's tables state for ``cell`` (:data:`STATED_BUDGETS`)."""
+    return STATED_BUDGETS[cell.algo]
 
 
 def budget(cell: Cell, profile: Profile) -> int:

@@ -56,6 +56,10 @@ class Config:
     """Activation of the policy network (SB3: tanh; the thesis's discrete actor: ReLU)."""
     critic_activation: Literal["tanh", "relu"] = "tanh"
     """Activation of the value network."""
+    mean_activation: Literal["linear", "tanh"] = "linear"
+    """Output of the continuous actor's mean: linear (SB3, CleanRL) or tanh, bounding the mean to
+    (-1, 1) (the thesis's Table 5.5: 'Output layer, Dimension of action space, Tanh'); the Gaussian
+    noise is added after it and the env clips the sample. Unused by a categorical actor."""
     cnn: Literal["nature", "ddpg"] = "nature"
     """The trunk for image observations: Nature-DQN's (32 8x8/4, 64 4x4/2, 64 3x3/1, FC 512), or
     the thesis code's DDPG trunk (32 7x7/3, 64 3x3/2, 64 3x3/1, FC 512); unused for vectors."""
@@ -128,6 +132,10 @@ INTERPRETATIONS: dict[str, str] = {
         "A time-limit end is not a terminal state: its last reward gets gamma V(s_final) added, as "
         "Stable-Baselines3 does (PPO's paper does not discuss time limits)."
     ),
+    "mean_activation": (
+        "The continuous actor's mean is linear by default (SB3, CleanRL); 'tanh' bounds it to (-1, 1) as the "
+        "thesis's Table 5.5 does (its output layer's activation is Tanh), the noise added after it."
+    ),
     "log_std_init": "A state-independent learned log sigma (the PPO paper's MuJoCo setting, SB3's and CleanRL's).",
 }
 
@@ -176,6 +184,8 @@ class ActorCritic(nn.Module):
         self.critic = make_head(
             obs_shape, config.critic_hidden, config.critic_activation, 1, config.cnn, config.ortho_init, 1.0
         )
+        if not self.discrete and config.mean_activation == "tanh":
+            self.actor.append(nn.Tanh())  # Table 5.5's Tanh output: the Gaussian's mean in (-1, 1)
         self.log_std = nn.Parameter(torch.full((outputs,), config.log_std_init), requires_grad=not self.discrete)
         self.obs_shape = obs_shape
 
