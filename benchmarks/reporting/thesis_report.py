@@ -1,7 +1,10 @@
 """The thesis study's report, from its stored runs alone: Tables 6.1-6.4 beside the thesis's
-numbers, Figures 6.1-6.4 (mean and a band of two standard deviations over seeds), the detector's
-counts, the claims C1-C7 and C11 with a verdict each, wall times, what was not run, and the
-validation against Stable-Baselines3 where its summary is stored.
+numbers (its converged value, and the greedy return on held-out targets beside it), what the
+policy does per cell (the return split into distance and control, final distance, success rate,
+joint speed, the detector's fallback rate over training steps), Figures 6.1-6.4 (mean and a band of
+two standard deviations over seeds), the claims C1-C7 and C11 with a verdict each and their
+budget shares against the thesis's stated budgets and its code's, wall times, what was not run,
+and the validation against Stable-Baselines3 where its summary is stored.
 
 Reads the JSON runs :mod:`benchmarks.thesis` writes; imports nothing that trains (the study's
 definition is :mod:`benchmarks.thesis_study`). The claims are
@@ -21,8 +24,21 @@ import pandas as pd
 
 from benchmarks.reporting import tables, thesis_claims
 from benchmarks.reporting.claims import ClaimResult
-from benchmarks.reporting.thesis_claims import converged
-from benchmarks.thesis_study import BINS, INTERPRETATIONS, NOT_RUNNABLE, OBSERVATIONS, TABLES, THESIS_NUMBERS
+from benchmarks.reporting.thesis_claims import SCALES_FILE, converged
+from benchmarks.thesis_study import (
+    BINS,
+    INTERPRETATIONS,
+    NOT_RUNNABLE,
+    OBSERVATIONS,
+    STATED_BUDGETS,
+    TABLES,
+    THESIS_NUMBERS,
+)
+
+SUCCESS_TOLERANCE = 0.019
+"""aorbench.reacher.SUCCESS_TOLERANCE (the report imports nothing that trains): the fingertip sphere
+(radius 0.01) touches the target sphere (radius 0.009)."""
+THESIS_TOLERANCE = 1e-4
 
 EPISODE = 128
 FAILED_SUBFOLDER = "failed"
@@ -71,9 +87,15 @@ def find_runs(results_folder: Path, profile: str) -> Path | None:
     return None
 
 
+def load_scales(folder: Path) -> dict[str, float] | None:
+    """The runs folder's return scales (the random policy's return per action set), None if not stored."""
+    path = Path(folder) / SCALES_FILE
+    return json.loads(path.read_text()) if path.exists() else None
+
+
 def claim_results(folder: Path) -> list[ClaimResult]:
     """The thesis's claims judged on the runs stored in ``folder`` (a profile's runs folder)."""
-    return thesis_claims.evaluate(load_runs(folder), load_failures(folder))
+    return thesis_claims.evaluate(load_runs(folder), load_failures(folder), load_scales(folder))
 
 
 def validation_table(folder: Path, profile: str) -> tables.Table | None:
@@ -90,13 +112,25 @@ def validation_table(folder: Path, profile: str) -> tables.Table | None:
             row[f"{name}: mean [95% CI]"] = f"{s['mean']:.1f} [{s['ci'][0]:.1f}, {s['ci'][1]:.1f}]" if s else "not run"
             row[f"{name} seeds"] = str(s["seeds"]) if s else "0"
             row[f"{name} wall s"] = f"{s['wall_s']:.0f}" if s else tables.MISSING
-        row["verdict"] = line.get("verdict", "not run")
+        zoo = line.get("zoo")
+        row["rl-zoo (published)"] = f"{zoo['mean']:.1f} ({zoo['steps']})" if zoo else "not published"
+        difference = line.get("difference")
+        row["ours - SB3 [90% CI]"] = (
+            f"{difference['value']:.1f} [{difference['ci90'][0]:.1f}, {difference['ci90'][1]:.1f}]"
+            if difference
+            else tables.MISSING
+        )
+        row["margin"] = f"{line['margin']:.1f}" if line.get("margin") else tables.MISSING
+        row["equivalent (TOST)"] = line.get("verdict", "not run")
+        row["non-inferior"] = line.get("non_inferiority", tables.MISSING)
         rows.append(row)
     columns = list(rows[0]) if rows else ["case"]
     return tables.Table(
         f"validation_{profile}",
-        f"Validation against Stable-Baselines3 ({profile} profile): final return of the trained policy, ours "
-        "against SB3 at the same budget, networks and seeds; ok = our mean within SB3's 95% t-interval or above",
+        f"Validation against Stable-Baselines3 ({profile} profile): the greedy return of the trained policy, ours "
+        "against SB3 at the same budget, networks, warm-up and seeds; verdict: TOST equivalence of ours - SB3 within "
+        "the margin (a tenth of the random policy's return on the task), non-inferiority beside it; rl-zoo's "
+        "published score (its own tuned hyper-parameters and budget, one run) as a yardstick",
         pd.DataFrame(rows, columns=columns),
     )
 
@@ -117,6 +151,26 @@ def stats(values: list[float]) -> tuple[float, float, int]:
     if array.size == 0:
         return float("nan"), float("nan"), 0
     return float(array.mean()), float(array.std(ddof=1)) if array.size > 1 else 0.0, int(array.size)
+
+
+QUALITY = ("distance_return", "control_return", "final_distance", "joint_speed")
+
+
+def quality_means(episodes: list[dict[str, float]]) -> dict[str, float]:
+    """Means of the policy-quality records of ``episodes`` and the success rates (the report's form
+    of aorbench.reacher.quality_summary)."""
+    if not episodes:
+        return {}
+    out = {name: float(np.mean([e[name] for e in episodes])) for name in QUALITY}
+    finals = np.array([e["final_distance"] for e in episodes])
+    out["success"] = float(np.mean(finals < SUCCESS_TOLERANCE))
+    out["success_thesis"] = float(np.mean(finals < THESIS_TOLERANCE))
+    return out
+
+
+def _mean_of(dicts: list[dict[str, float]]) -> dict[str, float]:
+    dicts = [d for d in dicts if d]
+    return {key: float(np.mean([d[key] for d in dicts])) for key in dicts[0]} if dicts else {}
 
 
 def cell_summary(runs: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, Any]]:
@@ -145,6 +199,24 @@ def cell_summary(runs: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, A
                     "steps_per_s": float(np.mean([r["steps_per_s"] for r in rows])),
                     "steps": int(np.mean([r["steps"] for r in rows])),
                 }
+                greedy = [r["greedy"] for r in rows if r.get("greedy")]
+                if greedy:
+                    g_mean, g_std, g_n = stats([float(np.mean(g["returns"])) for g in greedy])
+                    out[name].update(greedy=g_mean, greedy_std=g_std, greedy_seeds=g_n)
+                    out[name]["greedy_quality"] = _mean_of([quality_means(g["quality"]) for g in greedy])
+                    out[name]["eval_episodes"] = len(greedy[0]["returns"])
+                late = [
+                    quality_means(r["episode_quality"][-u:])
+                    for r, (_, u) in zip(rows, values, strict=True)
+                    if r.get("episode_quality")
+                ]
+                if late:
+                    out[name]["training_quality"] = _mean_of(late)
+                detected = [r["detection"] for r in rows if r.get("detection")]
+                if detected:
+                    steps = sum(d["steps"] for d in detected)
+                    out[name]["fallback_rate"] = sum(d["fallbacks"] for d in detected) / max(steps, 1)
+                    out[name]["fallback_rates"] = [d["fallbacks"] / max(d["steps"], 1) for d in detected]
     return out
 
 
@@ -159,7 +231,7 @@ def table_markdown(table: str, summary: dict[str, dict[str, Any]]) -> str:
     columns = [f"N={b}" for b in BINS] if kind == "discrete" else ["value"]
     lines = [
         f"**Table {table}: {algo.upper()} ({kind}), converged value = mean of the last {k} training episodes** "
-        "(ours: mean ± std over seeds / thesis)",
+        "(ours: mean ± std over seeds; [greedy return on held-out targets, no exploration] / thesis)",
         "",
         "| observation | " + " | ".join(columns) + " |",
         "|---|" + "---|" * len(columns),
@@ -177,8 +249,65 @@ def table_markdown(table: str, summary: dict[str, dict[str, Any]]) -> str:
                 ours = fmt(entry["converged"], entry["converged_std"], entry["seeds"])
                 if entry["last_k_used"] < k:
                     ours += f" (last {entry['last_k_used']})"
+                if "greedy" in entry:
+                    ours += f" [{fmt(entry['greedy'], entry['greedy_std'], entry['greedy_seeds'])}]"
             cells.append(f"{ours} / {thesis_text}")
         lines.append(f"| {observation} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def quality_markdown(summary: dict[str, dict[str, Any]]) -> str:
+    """What the policy does, per cell: greedy episodes (and the last K training episodes)."""
+    lines = [
+        "**What the policy does** (greedy episodes on held-out targets; in brackets the last K training "
+        f"episodes, with exploration). Return = distance part + control part; success = final fingertip-target "
+        f"distance < {SUCCESS_TOLERANCE} m (the spheres touch; at the thesis's {THESIS_TOLERANCE:g} m in the last "
+        "column); joint speed = mean |joint velocity| of both arm joints (rad/s, the 'fast spinning').",
+        "",
+        "| cell | seeds | distance part | control part | final distance (m) | success | success at 1e-4 | "
+        "joint speed | detector fallbacks (training steps) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, entry in summary.items():
+        greedy, late = entry.get("greedy_quality", {}), entry.get("training_quality", {})
+        if not greedy and not late:
+            continue
+
+        def both(key: str, form: str, greedy=greedy, late=late) -> str:
+            first = format(greedy[key], form) if key in greedy else "-"
+            return f"{first} [{format(late[key], form)}]" if key in late else first
+
+        fallback = "-"
+        if "fallback_rate" in entry:
+            rates = entry["fallback_rates"]
+            fallback = f"{entry['fallback_rate']:.1%} (seeds {min(rates):.1%}-{max(rates):.1%})"
+        lines.append(
+            f"| {name} | {entry['seeds']} | {both('distance_return', '.1f')} | {both('control_return', '.1f')} | "
+            f"{both('final_distance', '.3f')} | {both('success', '.0%')} | {both('success_thesis', '.0%')} | "
+            f"{both('joint_speed', '.2f')} | {fallback} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def budget_markdown(runs: dict[str, list[dict[str, Any]]]) -> str:
+    """Each cell's share of the thesis's stated budget and of its code's (the paper profile's)."""
+    frame = thesis_claims.ThesisTables(runs)
+    stated, code = thesis_claims.budget_fractions(frame), thesis_claims.budget_fractions(frame, "code")
+    lines = [
+        "**Budgets.** The thesis's tables state DQN 1e4 training epochs (read as 1e4 rollouts of 128 steps, "
+        f"{STATED_BUDGETS['dqn']:.3g} steps), DDPG and PPO 1e6 steps; its text (pixels 'within 1e5 steps') and its "
+        "code train 1e5 (PPO continuous 5e5), which the paper profile uses. The claims' budget column is the share "
+        "of the stated budget; both shares per cell:",
+        "",
+        "| cell | steps | share of the stated budget | share of the code's budget |",
+        "|---|---|---|---|",
+    ]
+    for (_, name), fraction in stated.items():
+        steps = min(r["steps"] for r in runs[name])
+        lines.append(
+            f"| {name} | {steps} | {tables.budget_text(fraction)} | "
+            f"{tables.budget_text(code[(thesis_claims.METHOD, name)])} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -241,8 +370,14 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
         fig_path = report_dir / f"figure-{table}.png"
         if figure(table, runs, fig_path):
             lines.append(f"![Table {table}'s learning curves]({fig_path.name})\n")
-    found = thesis_claims.evaluate(runs, load_failures(runs_dir))
-    lines += ["## Claims", "", "Verdict rules (the same as the papers' claims):", ""]
+    lines += ["## What the policy does", "", quality_markdown(summary)]
+    found = thesis_claims.evaluate(runs, load_failures(runs_dir), load_scales(runs_dir))
+    scales = load_scales(runs_dir)
+    lines += ["## Claims", "", budget_markdown(runs)]
+    if scales:
+        shown = ", ".join(f"{k} {v:.1f}" for k, v in scales.items())
+        lines += [f"Return scales (the uniformly random policy's return per action set): {shown}.", ""]
+    lines += ["Verdict rules (the same as the papers' claims):", ""]
     lines += [f"- {rule}" for rule in tables.verdict_rules_text()]
     lines += [f"- {name}: {rule}." for name, rule in thesis_claims.CLAIM_RULES.items()]
     lines += ["", tables.claims_summary(found).markdown(), tables.claims_details(found).markdown()]
@@ -269,6 +404,8 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
     lines += [f"- {algo} on {obs}: {why}" for (algo, obs), why in NOT_RUNNABLE.items()]
     lines += [f"- {FRANKA_NOT_RUN}"]
     lines += ["", "## Interpretations", ""] + [f"- **{k}**: {v}" for k, v in INTERPRETATIONS.items()]
+    protocols = {json.dumps(r.get("protocol"), sort_keys=True) for rows in runs.values() for r in rows}
+    lines += ["", "Protocol of the runs: " + "; ".join(sorted(protocols))]
     path = report_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     (report_dir / "summary.json").write_text(json.dumps({"cells": summary}, indent=1))
