@@ -1,7 +1,8 @@
 """The Gymnasium studies that ``python -m benchmarks.replicate`` runs after the papers' grid: the
 thesis study on Reacher (:mod:`benchmarks.thesis`) and the validation against Stable-Baselines3
 (:mod:`benchmarks.validation`, the profile's
-cases :data:`~benchmarks.validation.REPLICATE_CASES`, both sides, seeds 0-4), at the grid's profile.
+cases :data:`~benchmarks.validation.REPLICATE_CASES`, both sides, seeds 0-9, 50 evaluation episodes
+per seed), at the grid's profile.
 
 Both store one JSON file per finished run and skip it when it exists, so an interrupted replicate
 resumes them too. :func:`plan` lists every run with whether it is done and its estimated seconds:
@@ -26,10 +27,10 @@ THESIS_STUDY = "thesis-reacher"
 VALIDATION_STUDY = "validation"
 THESIS_SUBFOLDER = "thesis"
 VALIDATION_SUBFOLDER = "validation"
-VALIDATION_SEEDS = tuple(range(5))
-"""The validation's five seeds (its command's default)."""
+VALIDATION_SEEDS = tuple(range(validation.DEFAULT_SEEDS))
+"""The validation's ten seeds (its command's default)."""
 VALIDATION_SIDES = ("ours", "sb3")
-VALIDATION_EVAL_EPISODES = 10
+VALIDATION_EVAL_EPISODES = validation.DEFAULT_EVAL_EPISODES
 REPLICATE_LEAVES_OUT: dict[str, tuple[str, ...]] = {"paper": ("pixels",)}
 """Thesis observations a full replicate leaves out per profile: at the paper profile a pixel cell
 (1e5 steps of 256x256 frames) takes days on a CPU core (DQN ~6, DDPG ~40, measured per update), and
