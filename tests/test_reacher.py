@@ -11,10 +11,14 @@ from aorbench.errors import AorError
 from aorbench.gym_bridge import GymVecEnv
 from aorbench.reacher import (
     DetectedTarget,
+    EpisodeQuality,
     ReacherConfig,
     check_renderer,
     detection_report,
+    episode_quality,
+    find_wrapper,
     make_reacher,
+    quality_summary,
     to_world,
 )
 from aorbench.record import TrainingRecord
@@ -27,6 +31,7 @@ from aorbench.record import TrainingRecord
         ({"actions": "hybrid"}, "unknown action variant 'hybrid'"),
         ({"actions": "discrete", "bins": 1}, "bins N >= 2"),
         ({"frame_size": 8}, "frame_size must lie in 16..1024"),
+        ({"discrete_range": 0.0}, "discrete_range must be positive"),
     ],
 )
 def test_bad_input_is_one_line(fields, message):
@@ -56,17 +61,69 @@ def test_feature_episode_is_128_steps_of_minus_distance_minus_control():
 
 
 @pytest.mark.parametrize("bins", [5, 7, 11])
-def test_discrete_actions_are_the_product_of_n_values_per_joint(bins):
+def test_discrete_values_are_the_envs_range_split_into_n_and_no_two_actions_share_a_torque(bins):
     env = make_reacher(ReacherConfig(actions="discrete", bins=bins))
     assert env.action_space.n == bins * bins
-    values = np.linspace(-3, 3, bins)
-    np.testing.assert_allclose(env.action(0), [values[0], values[0]])
-    np.testing.assert_allclose(env.action(bins * bins - 1), [values[-1], values[-1]])
-    np.testing.assert_allclose(env.action(bins + 2), [values[1], values[2]])
+    # [-1, 1] (Reacher-v5's ctrlrange) split into N: -1 + 2j / (N - 1), worked by hand.
+    expected = [-1.0 + 2.0 * j / (bins - 1) for j in range(bins)]
+    np.testing.assert_allclose(env.values, expected)
+    np.testing.assert_allclose(env.action(0), [-1.0, -1.0])
+    np.testing.assert_allclose(env.action(bins * bins - 1), [1.0, 1.0])
+    np.testing.assert_allclose(env.action(bins + 2), [expected[1], expected[2]])
+    # MuJoCo clips the torque to ctrlrange: after clipping, every product action is a different torque.
+    low, high = env.unwrapped.model.actuator_ctrlrange.T
+    torques = {tuple(np.clip(env.action(i), low, high).round(9)) for i in range(bins * bins)}
+    assert len(torques) == bins * bins
+    env.reset(seed=0)
+    *_, info = env.step(bins * bins - 1)
+    assert info["reward_ctrl"] == pytest.approx(-2.0)  # (+1)^2 + (+1)^2
+
+
+@pytest.mark.parametrize(("bins", "distinct"), [(5, 9), (7, 9), (11, 25)])
+def test_the_thesis_codes_minus_3_to_3_is_a_variant_whose_actions_repeat_torques(bins, distinct):
+    env = make_reacher(ReacherConfig(actions="discrete", bins=bins, discrete_range=3.0))
+    np.testing.assert_allclose(env.values, np.linspace(-3, 3, bins))
+    low, high = env.unwrapped.model.actuator_ctrlrange.T
+    torques = {tuple(np.clip(env.action(i), low, high).round(9)) for i in range(bins * bins)}
+    # N = 5, 7 act as {-1, 0, 1} per joint, N = 11 as {-1, -0.6, 0, 0.6, 1}: 16/25, 40/49, 96/121 repeat.
+    assert len(torques) == distinct
     env.reset(seed=0)
     _, reward, *_ = env.step(bins * bins - 1)
-    # The control penalty uses the raw value (3^2 per joint) though MuJoCo clips the torque.
-    assert reward < -18.0
+    assert reward < -18.0  # the control penalty uses the raw value (3^2 per joint)
+
+
+def test_policy_quality_of_a_hand_made_trajectory():
+    # Three steps: distances 0.3, 0.2, 0.1; actions (1, 0), (0.5, 0.5), (0, 0); final distance 0.05.
+    dist = np.array([-0.3, -0.2, -0.1])
+    ctrl = np.array([-1.0, -0.5, 0.0])
+    velocity = np.array([[2.0, -2.0], [1.0, 3.0], [0.0, -0.0]])
+    quality = episode_quality(dist, ctrl, 0.05, velocity)
+    assert quality["distance_return"] == pytest.approx(-0.6)
+    assert quality["control_return"] == pytest.approx(-1.5)
+    assert quality["final_distance"] == 0.05
+    assert quality["joint_speed"] == pytest.approx((2 + 2 + 1 + 3 + 0 + 0) / 6)
+    other = episode_quality(dist, ctrl, 0.01, velocity)
+    summary = quality_summary([quality, other])
+    assert summary["success"] == 0.5 and summary["success_thesis"] == 0.0  # 0.01 < 0.019, not < 1e-4
+    assert summary["final_distance"] == pytest.approx(0.03)
+
+
+def test_episode_quality_wrapper_records_what_the_env_reports():
+    env = make_reacher(ReacherConfig(actions="discrete", bins=5, episode_steps=4))
+    recorder = find_wrapper(env, EpisodeQuality)
+    env.reset(seed=1)
+    rewards, dists, speeds = [], [], []
+    for action in (24, 12, 0, 12):
+        _, reward, _, truncated, info = env.step(action)
+        rewards.append(reward)
+        dists.append(info["reward_dist"])
+        speeds.append(np.abs(env.unwrapped.data.qvel[:2]).mean())
+    assert truncated and len(recorder.episodes) == 1
+    episode = recorder.episodes[0]
+    assert episode["distance_return"] + episode["control_return"] == pytest.approx(sum(rewards))
+    assert episode["control_return"] == pytest.approx(-(2.0 + 0.0 + 2.0 + 0.0))
+    assert episode["final_distance"] == pytest.approx(-dists[-1])  # v5 measures the distance after the step
+    assert episode["joint_speed"] == pytest.approx(np.mean(speeds))
 
 
 def test_detection_finds_the_target_and_maps_it_to_the_workspace():
