@@ -239,9 +239,9 @@ def run_cell(cell: Cell, profile: Profile, seed: int, variant: str = DEFAULT_VAR
     steps = budget(cell, profile)
     reacher = reacher_config(cell, profile, variant)
     env = GymVecEnv(lambda: make_reacher(reacher), num_envs=num_copies(cell), seed=seed)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     policy = train_cell(cell, env, steps, seed, profile.pixel_buffer, warmup(cell, profile))
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     row: dict[str, Any] = {
         "cell": cell.name,
         "table": cell.table,
@@ -250,6 +250,7 @@ def run_cell(cell: Cell, profile: Profile, seed: int, variant: str = DEFAULT_VAR
         "seed": seed,
         "steps": env.env_steps,
         "wall_s": wall,
+        "cpu_s": cpu,
         "steps_per_s": env.env_steps / wall,
         "frame_size": profile.frame_size if cell.observation == "pixels" else None,
         "episode_steps": [int(x) for x in env.episodes.steps()],
@@ -267,11 +268,12 @@ def run_cell(cell: Cell, profile: Profile, seed: int, variant: str = DEFAULT_VAR
             "mean_error_m": float(np.mean([e for w in found for e in w.stats.errors] or [np.nan])),
         }
     env.close()
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     row["greedy"] = evaluate_greedy(
         greedy_act(policy), lambda: make_reacher(reacher), profile.eval_episodes, EVAL_SEED_OFFSET + seed
     )
     row["greedy"]["wall_s"] = time.perf_counter() - start
+    row["greedy"]["cpu_s"] = time.process_time() - cpu_start
     return row
 
 
@@ -356,15 +358,20 @@ def write_scales(runs: Path, variant: str = DEFAULT_VARIANT) -> dict[str, float]
 
 
 def estimate_cell_seconds(cell: Cell, profile_name: str, out: Path) -> float | None:
-    """Estimated wall seconds of one run of ``cell`` at the profile, single-threaded: the mean
-    measured seconds per step of its stored runs in any folder of ``out`` (training and greedy
-    evaluation; a pixel run timed at another frame size scaled by the pixel counts), times the
-    profile's steps; None if the cell never ran here."""
+    """Estimated core-seconds of one run of ``cell`` at the profile, single-threaded: the mean
+    measured CPU seconds per step of its stored runs in any folder of ``out`` (training and greedy
+    evaluation; the wall seconds of a run stored without them; a pixel run timed at another frame
+    size scaled by the pixel counts), times the profile's steps; None if the cell never ran here.
+    CPU seconds do not grow with the machine's load as wall seconds do; the renderer's EGL work
+    outside the process is not counted."""
     profile = PROFILES[profile_name]
     rates = []
     for path in sorted(out.glob(f"*/{cell.name}-seed*.json")):
         row = json.loads(path.read_text())
-        seconds = row["wall_s"] + row.get("greedy", {}).get("wall_s", 0.0)
+        if "cpu_s" in row:
+            seconds = row["cpu_s"] + row.get("greedy", {}).get("cpu_s", 0.0)
+        else:
+            seconds = row["wall_s"] + row.get("greedy", {}).get("wall_s", 0.0)
         rate = seconds / max(row["steps"], 1)
         if cell.observation == "pixels" and row.get("frame_size"):
             rate *= (profile.frame_size / row["frame_size"]) ** 2
