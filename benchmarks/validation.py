@@ -29,7 +29,7 @@ random policy's return on the task (:data:`RELATIVE_MARGIN`, measured once per c
 Equivalence rather than non-inferiority because a validation asks whether two implementations of
 one algorithm behave alike: ours doing much better than SB3 would point at a difference too (a
 bug in the evaluation, a different network); the non-inferiority reading (ours >= SB3 - margin,
-95% one-sided) is shown beside it. rl-baselines3-zoo's published score of the same algorithm and
+one-sided at 5%) is shown beside it. rl-baselines3-zoo's published score of the same algorithm and
 task is a third column where it exists (:data:`ZOO`: its own tuned hyper-parameters and budget,
 one run, so a yardstick, not a verdict). Each run also keeps its training episode returns (the
 learning curve) and its wall time.
@@ -573,18 +573,19 @@ def verdicts(ours: np.ndarray, sb3: np.ndarray, margin: float) -> dict[str, Any]
     """Ours - SB3 over seeds (Welch): the TOST equivalence verdict within +-``margin`` (``equivalent``
     when the 90% t-interval lies inside, ``different`` when it lies wholly outside, ``inconclusive``
     otherwise, and with fewer than two seeds a side) and the non-inferiority verdict (ours >= SB3 -
-    margin: ``non-inferior`` when the 95% t-interval's lower end is above -margin, ``inferior`` when its
-    upper end is below it, else ``inconclusive``). Pure: arrays in, verdicts out."""
+    margin, one-sided at 5% as each of TOST's two tests: ``non-inferior`` when the 90% t-interval's
+    lower end is above -margin, ``inferior`` when its upper end is below it, else ``inconclusive``;
+    so equivalent implies non-inferior). Pure: arrays in, verdicts out."""
     estimate = stats.contrast([ours, sb3], [1.0, -1.0])
     low, high = stats.t_interval(estimate.value, estimate.se, estimate.df, confidence=1.0 - 2.0 * stats.ALPHA)
     equivalent = stats.equivalence(estimate, margin)
-    inferior = stats.verdict(stats.Direction.AT_LEAST, estimate, margin)
+    inferior = "holds" if low > -margin else "fails" if high < -margin else "inconclusive"
     return {
         "value": estimate.value,
         "ci90": [float(low), float(high)],
         "ci95": [estimate.ci_low, estimate.ci_high],
         "verdict": {"holds": "equivalent", "fails": "different"}.get(str(equivalent), "inconclusive"),
-        "non_inferiority": {"holds": "non-inferior", "fails": "inferior"}.get(str(inferior), "inconclusive"),
+        "non_inferiority": {"holds": "non-inferior", "fails": "inferior"}.get(inferior, "inconclusive"),
     }
 
 

@@ -19,10 +19,10 @@ def test_both_studies_are_listed():
 
 def test_thesis_reacher_smoke_builds_the_report(tmp_path):
     """One seed of a DQN, DDPG, discrete and continuous PPO cell, one detection and two pixel runs."""
-    code = ablation.main(["thesis-reacher", "--profile", "smoke", "--out", str(tmp_path / "r"),
+    code = ablation.main(["thesis-reacher", "--profile", "smoke", "--results", str(tmp_path / "r"),
                           "--report-dir", str(tmp_path / "p")])  # fmt: skip
     assert code == 0
-    runs = thesis_report.load_runs(tmp_path / "r" / "smoke")
+    runs = thesis_report.load_runs(tmp_path / "r" / "thesis" / "smoke")
     assert set(runs) == set(thesis.PROFILES["smoke"].cells)
     detection = runs["dqn-detection-N5"][0]["detection"]
     assert detection["steps"] >= 256 and 0 <= detection["fallbacks"] <= detection["steps"]
@@ -30,8 +30,17 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
     assert runs["dqn-pixels-N5"][0]["frame_size"] == 40 and runs["dqn-pixels-N5"][0]["steps"] == 256
     for rows in runs.values():
         assert len(rows[0]["episode_returns"]) == rows[0]["steps"] // 128
+        assert len(rows[0]["episode_quality"]) == len(rows[0]["episode_returns"])
+        assert len(rows[0]["greedy"]["returns"]) == len(rows[0]["greedy"]["quality"]) == 4
+        assert rows[0]["protocol"] == thesis.protocol(thesis.PROFILES["smoke"])
+        # Every training episode's return is its distance part plus its control part.
+        for ret, quality in zip(rows[0]["episode_returns"], rows[0]["episode_quality"], strict=True):
+            assert ret == pytest.approx(quality["distance_return"] + quality["control_return"], abs=1e-6)
+    assert runs["dqn-detection-N5"][0]["greedy"]["detection"]["steps"] >= 4 * 128
     report = (tmp_path / "p" / "smoke" / "report.md").read_text()
-    for needle in ("Table 6.1", "Table 6.4", "-77.39", "not learned", "| C3 |", "| C11 |", "Detection over 20 resets"):
+    needles = ("Table 6.1", "Table 6.4", "-77.39", "not learned", "| C3 |", "| C11 |", "Detection over 20 resets",
+               "What the policy does", "share of the stated budget", "Return scales")  # fmt: skip
+    for needle in needles:
         assert needle in report
     # The DQN pixel run gives C2's statistic (C2 and C3 compare every N, which smoke does not run).
     tables = thesis_claims.ThesisTables(runs)
@@ -41,40 +50,61 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
     results = {result.claim.id: result for result in thesis_claims.evaluate(runs)}
     assert results["C2"].verdict is Verdict.NOT_RUN and results["C1"].verdict is Verdict.NOT_RUN
     assert (tmp_path / "p" / "smoke" / "figure-6.4.png").exists()
+    scales = json.loads((tmp_path / "r" / "thesis" / "smoke" / "scales.json").read_text())
+    assert set(scales) == {"continuous", "N5", "N7", "N11"} and all(-300 < v < -50 for v in scales.values())
     # Rebuilding from the stored runs alone gives the same report.
-    thesis_report.build(tmp_path / "r" / "smoke", tmp_path / "again")
+    thesis_report.build(tmp_path / "r" / "thesis" / "smoke", tmp_path / "again")
     assert (tmp_path / "again" / "report.md").read_text() == report
 
 
 def test_validation_smoke_trains_both_sides(tmp_path):
     code = ablation.main(["validation", "--profile", "smoke", "--cases", "pendulum-td3,pendulum-ppo,pendulum-dqn",
-                          "--seeds", "1", "--out", str(tmp_path)])  # fmt: skip
+                          "--seeds", "2", "--eval-episodes", "5", "--results", str(tmp_path)])  # fmt: skip
     assert code == 0
-    summary = json.loads((tmp_path / "summary-smoke.json").read_text())
+    folder = tmp_path / "validation"
+    summary = json.loads((folder / "summary-smoke.json").read_text())
     assert [line["case"] for line in summary] == ["pendulum-td3", "pendulum-ppo", "pendulum-dqn"]
-    assert all(line["verdict"] in ("ok", "worse") for line in summary)
-    row = json.loads((tmp_path / "pendulum-td3-ours-smoke-seed0.json").read_text())
+    assert all(line["verdict"] in ("equivalent", "different", "inconclusive") for line in summary)
+    assert summary[0]["zoo"]["mean"] == -151.855 and "zoo" not in summary[2]  # no published DQN on Pendulum
+    assert summary[0]["margin"] == pytest.approx(0.1 * abs(summary[0]["random_return"]))
+    row = json.loads((folder / "pendulum-td3-ours-smoke-seed0.json").read_text())
     assert row["steps"] == 400 and len(row["curve_returns"]) == 2
+    assert row["eval_episodes"] == 5 and row["warm_up"] == validation.WARM_UP
+    # A stored run of another evaluation is refused, not mixed in.
+    code = validation.main(
+        ["--profile", "smoke", "--cases", "pendulum-td3", "--seeds", "1", "--results", str(tmp_path)]
+    )
+    assert code == 2
 
 
 def _row(side: str, value: float, seed: int) -> dict:
     return {"case": "c", "side": side, "final_return": value, "wall_s": 1.0, "seed": seed}
 
 
-def test_validation_verdict_is_within_sb3s_ci_or_better():
-    sb3 = [_row("sb3", v, i) for i, v in enumerate([-150.0, -160.0, -170.0])]
+def test_validation_verdict_is_tost_equivalence_with_non_inferiority_beside():
     mean, low, high = validation.t_interval(np.array([-150.0, -160.0, -170.0]))
     assert mean == -160.0 and low == pytest.approx(-160 - 4.303 * 10 / np.sqrt(3), abs=0.01) and high > mean
-    ok = validation.summarise([*sb3, *[_row("ours", v, i) for i, v in enumerate([-180.0, -185.0, -175.0])]])
-    assert ok[0]["verdict"] == "ok"  # -180 lies inside SB3's interval (-184.8, -135.2)
-    worse = validation.summarise([*sb3, *[_row("ours", v, i) for i, v in enumerate([-300.0, -310.0, -290.0])]])
-    assert worse[0]["verdict"] == "worse"
+    sb3 = np.array([-150.0, -160.0, -170.0])
+    # ours - SB3 = -5, se sqrt(100/3 + 100/3) = 8.165, df 4: 90% CI -5 -+ 2.132 x 8.165 = [-22.4, 12.4].
+    same = validation.verdicts(sb3 - 5.0, sb3, margin=25.0)
+    np.testing.assert_allclose(same["ci90"], [-5 - 2.1318 * 8.165, -5 + 2.1318 * 8.165], atol=0.02)
+    assert same["verdict"] == "equivalent" and same["non_inferiority"] == "non-inferior"
+    assert validation.verdicts(sb3 - 5.0, sb3, margin=20.0)["verdict"] == "inconclusive"  # -22.4 < -20
+    worse = validation.verdicts(sb3 - 150.0, sb3, margin=25.0)
+    assert worse["verdict"] == "different" and worse["non_inferiority"] == "inferior"
+    better = validation.verdicts(sb3 + 150.0, sb3, margin=25.0)
+    assert better["verdict"] == "different" and better["non_inferiority"] == "non-inferior"
+    one_seed = validation.verdicts(np.array([-160.0]), np.array([-160.0]), margin=25.0)
+    assert one_seed["verdict"] == one_seed["non_inferiority"] == "inconclusive"
+    rows = [*(_row("sb3", v, i) for i, v in enumerate(sb3)), *(_row("ours", v - 5, i) for i, v in enumerate(sb3))]
+    line = validation.summarise(rows, {"c": -250.0})[0]
+    assert line["margin"] == 25.0 and line["verdict"] == "equivalent" and "zoo" not in line
 
 
 def test_bad_study_input_is_one_line(tmp_path, capsys):
-    assert ablation.main(["thesis-reacher", "--profile", "huge", "--out", str(tmp_path)]) == 2
-    assert ablation.main(["thesis-reacher", "--profile", "smoke", "--cells", "sac-*", "--out", str(tmp_path)]) == 2
-    assert ablation.main(["validation", "--profile", "smoke", "--cases", "nope", "--out", str(tmp_path)]) == 2
+    assert ablation.main(["thesis-reacher", "--profile", "huge", "--results", str(tmp_path)]) == 2
+    assert ablation.main(["thesis-reacher", "--profile", "smoke", "--cells", "sac-*", "--results", str(tmp_path)]) == 2
+    assert ablation.main(["validation", "--profile", "smoke", "--cases", "nope", "--results", str(tmp_path)]) == 2
     errors = capsys.readouterr().err.strip().splitlines()
     assert errors == [
         "error: unknown profile 'huge' (choose from smoke, quick, paper)",
@@ -86,20 +116,82 @@ def test_bad_study_input_is_one_line(tmp_path, capsys):
 
 def test_validation_smoke_on_reacher_v5_for_every_algorithm(tmp_path):
     """TD3, DDPG, PPO and the discretised DQN on Reacher-v5 (Gymnasium defaults), both sides."""
-    cases = ["reacher-td3", "reacher-ddpg", "reacher-ppo", "reacher-dqn"]
-    assert (
-        validation.main(["--profile", "smoke", "--cases", ",".join(cases), "--seeds", "1", "--out", str(tmp_path)]) == 0
-    )
+    cases = ["reacher-td3", "reacher-ddpg", "reacher-ppo", "reacher-dqn", "thesis-dqn", "thesis-ddpg", "thesis-ppo"]
+    argv = ["--profile", "smoke", "--cases", ",".join(cases), "--seeds", "1", "--eval-episodes", "3"]
+    assert validation.main([*argv, "--out", str(tmp_path)]) == 0  # the deprecated flag: the folder itself
     summary = json.loads((tmp_path / "summary-smoke.json").read_text())
     assert [line["case"] for line in summary] == cases
     for line in summary:
-        assert (
-            line["verdict"] in ("ok", "worse")
-            and np.isfinite(line["ours"]["mean"])
-            and np.isfinite(line["sb3"]["mean"])
-        )
+        assert line["verdict"] == "inconclusive"  # one seed: no interval
+        assert np.isfinite(line["ours"]["mean"]) and np.isfinite(line["sb3"]["mean"])
     dqn = json.loads((tmp_path / "reacher-dqn-ours-smoke-seed0.json").read_text())
     assert dqn["steps"] == 400 and len(dqn["curve_returns"]) == 400 // 50  # Reacher-v5's 50-step episodes
+    thesis_dqn = json.loads((tmp_path / "thesis-dqn-sb3-smoke-seed0.json").read_text())
+    assert len(thesis_dqn["curve_returns"]) == 512 // 128  # the thesis's 128-step episodes
+
+
+def test_sb3_warms_up_as_ours_does_and_its_ddpg_gets_the_thesiss_two_learning_rates():
+    case = validation.CASES["thesis-ddpg"]
+    model, _, _ = validation.train_sb3(case, 300, 0)
+    assert [g["lr"] for g in model.actor.optimizer.param_groups] == [1e-4]
+    assert [g["lr"] for g in model.critic.optimizer.param_groups] == [1e-3]
+    obs = np.zeros((1, 10), dtype=np.float32)
+    obs[0, :2] = 1.0  # cos of both joints
+    model._last_obs = obs
+    action, _ = model._sample_action(10**9, None, 1)  # "still warming up": SB3 itself would act at random
+    np.testing.assert_allclose(action, model.predict(obs, deterministic=True)[0], atol=1e-6)
+
+
+def test_greedy_evaluation_uses_no_exploration():
+    import torch
+
+    from aorbench.reacher import ReacherConfig, make_reacher
+    from methods import dql, ppo
+
+    q = torch.nn.Linear(10, 25)
+    policy = dql.EpsilonGreedyPolicy(10, (), 25, epsilon=1.0, q=q)  # acting would be uniformly random
+    obs = torch.randn(64, 10)
+    act = thesis.greedy_act(policy)
+    assert torch.equal(act(obs), q(obs).argmax(-1))
+    sampling = ppo.PPOPolicy((10,), "continuous", 2, 0, ppo.Config(), action="sample")
+    with pytest.raises(Exception, match="mean action"):
+        thesis.greedy_act(sampling)
+    mean = ppo.PPOPolicy((10,), "continuous", 2, 0, ppo.Config(mean_activation="tanh"), action="mean")
+    out = thesis.greedy_act(mean)(obs)
+    assert torch.equal(out, thesis.greedy_act(mean)(obs)) and float(out.abs().max()) < 1.0  # Table 5.5's tanh mean
+    # Zero torque (index 12 of 5 x 5 over [-1, 1]) in every episode: no control cost, return = distance part.
+    config = ReacherConfig(actions="discrete", bins=5, episode_steps=8)
+    result = thesis.evaluate_greedy(lambda o: torch.full((o.shape[0],), 12), lambda: make_reacher(config), 3, 100)
+    assert len(result["returns"]) == len(result["quality"]) == 3
+    for ret, quality in zip(result["returns"], result["quality"], strict=True):
+        assert quality["control_return"] == 0.0 and ret == pytest.approx(quality["distance_return"])
+    again = thesis.evaluate_greedy(lambda o: torch.full((o.shape[0],), 12), lambda: make_reacher(config), 3, 100)
+    assert again["returns"] == result["returns"]  # held-out targets: seeded, the same every time
+
+
+def test_a_runs_folder_of_another_protocol_is_refused_and_the_dry_run_estimates(tmp_path, capsys):
+    folder = tmp_path / "thesis" / "smoke"
+    folder.mkdir(parents=True)
+    old = {"cell": "ppo-feature-N5", "seed": 1, "steps": 640, "wall_s": 4.0}  # stored before protocol 2
+    (folder / "ppo-feature-N5-seed1.json").write_text(json.dumps(old))
+    argv = ["--profile", "smoke", "--cells", "ppo-feature-N5", "--results", str(tmp_path)]
+    assert thesis.main([*argv, "--report-dir", str(tmp_path / "p")]) == 2
+    assert "another protocol" in capsys.readouterr().err
+    (folder / "ppo-feature-N5-seed1.json").unlink()
+    quick = tmp_path / "thesis" / "quick"
+    quick.mkdir()
+    timed = {"cell": "ppo-feature-N5", "seed": 1, "steps": 1000, "wall_s": 50.0, "cpu_s": 20.0,
+             "greedy": {"cpu_s": 5.0, "wall_s": 6.0}}  # fmt: skip
+    (quick / "ppo-feature-N5-seed1.json").write_text(json.dumps(timed))
+    assert (
+        thesis.main(["--profile", "paper", "--cells", "ppo-feature-N*", "--results", str(tmp_path), "--dry-run"]) == 0
+    )
+    out = capsys.readouterr().out
+    # 25 CPU seconds per 1,000 steps x 1e5 steps = 2,500 s = 0.69 core-h per run; 5 seeds each.
+    assert "ppo-feature-N5: 0 done, 5 to do (100000 steps; est. 0.69 core-h each)" in out
+    assert "ppo-feature-N7: 0 done, 5 to do (100000 steps; never timed here)" in out
+    assert "total: est. 3.47 core-hours + 10 run(s) never timed here" in out
+    assert not (tmp_path / "thesis" / "paper").exists()  # a dry run trains and writes nothing
 
 
 def test_every_cell_runs_and_quick_pixel_cells_share_their_tables_warm_up():
@@ -134,9 +226,9 @@ def test_auc_over_the_steps_all_cells_reached():
 def test_parallel_workers_store_the_same_runs_as_one(tmp_path):
     cells = "ppo-feature-N5,ppo-feature-continuous"
     for workers in ("1", "2"):
-        where = ["--out", str(tmp_path / workers), "--report-dir", str(tmp_path / f"p{workers}")]
+        where = ["--results", str(tmp_path / workers), "--report-dir", str(tmp_path / f"p{workers}")]
         assert thesis.main(["--profile", "smoke", "--cells", cells, "--workers", workers, *where]) == 0
-    one, two = (thesis_report.load_runs(tmp_path / w / "smoke") for w in ("1", "2"))
+    one, two = (thesis_report.load_runs(tmp_path / w / "thesis" / "smoke") for w in ("1", "2"))
     assert set(one) == set(two) == set(cells.split(","))
     for name in one:
         assert one[name][0]["episode_returns"] == two[name][0]["episode_returns"]
