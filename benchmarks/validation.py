@@ -508,18 +508,18 @@ def evaluate(act, case: Case, seed: int, episodes: int) -> float:
 def run_one(case: Case, side: str, profile: str, seed: int, eval_episodes: int) -> dict[str, Any]:
     steps = case.budgets[profile]
     set_threads(1)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     if side == "ours":
         env = GymVecEnv(make_env_fn(case), num_envs=case.num_envs, seed=seed)
         policy = train_ours(case, steps, seed, env)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
         generator = torch.Generator().manual_seed(seed)
         final = evaluate(lambda obs: policy.act(obs, None, generator), case, 10_000 + seed, eval_episodes)
         curve_returns, curve_steps = env.episodes.returns(), env.episodes.steps()
         env.close()
     else:
         model, curve_returns, curve_steps = train_sb3(case, steps, seed)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
 
         def act(obs: torch.Tensor) -> torch.Tensor:
             action, _ = model.predict(obs.numpy(), deterministic=True)
@@ -536,6 +536,7 @@ def run_one(case: Case, side: str, profile: str, seed: int, eval_episodes: int) 
         "warm_up": WARM_UP,
         "final_return": final,
         "wall_s": wall,
+        "cpu_s": cpu,
         "steps_per_s": steps / wall,
         "curve_steps": [int(x) for x in curve_steps],
         "curve_returns": [float(x) for x in curve_returns],
@@ -662,12 +663,13 @@ def _scales(out: Path, cases: list[str]) -> dict[str, float]:
 
 
 def estimate_seconds(case: Case, side: str, profile: str, out: Path) -> float | None:
-    """Seconds of one run at ``profile``: the measured seconds per step of stored runs of the case and
-    side (any profile) times the profile's steps; None if never run here."""
+    """Core-seconds of one run's training at ``profile``: the measured CPU seconds per step (wall
+    seconds where not stored) of stored runs of the case and side (any profile) times the profile's
+    steps; None if never run here."""
     rates = []
     for path in sorted(out.glob(f"{case.name}-{side}-*-seed*.json")):
         row = json.loads(path.read_text())
-        rates.append(row["wall_s"] / max(row["steps"], 1))
+        rates.append(row.get("cpu_s", row["wall_s"]) / max(row["steps"], 1))
     return float(np.mean(rates)) * case.budgets[profile] if rates else None
 
 
