@@ -35,6 +35,20 @@ THESIS_NUMBERS: dict[tuple[str, str, int], float | None] = {
 #: Tables 6.1-6.4 runs today: DQL and TD3-VTM's DDPG take a CNN trunk (``Config.trunk``).
 NOT_RUNNABLE: dict[tuple[str, str], str] = {}
 
+PAPER_NOT_RUN: dict[str, str] = {
+    "pixels": (
+        "needs a GPU or days of CPU: 1e5 steps of 256x256 frames cost about 6 (DQN) to 40 (DDPG) days per run on "
+        "one CPU core, measured per update"
+    ),
+    "detection": (
+        "needs about 0.7 core-hours per 1e5-step run (a 256x256 render and a blob detection every step, ~12 ms, "
+        "plus training; PPO continuous 5e5 steps, 5x that): the 7 detection cells other than DDPG's x 5 seeds, "
+        "about 35-50 core-hours, beyond a shared 2-core machine's session"
+    ),
+}
+"""Why a paper-profile cell of an observation may be absent from its report (the feature cells and
+DDPG with detection are the runs sized for a CPU)."""
+
 EPISODE_STEPS = 128
 """Steps per Reacher episode (the thesis's rollout length, Tables 5.2/5.4/5.8)."""
 STATED_BUDGETS: dict[str, int] = {"dqn": 10_000 * EPISODE_STEPS, "ddpg": 1_000_000, "ppo": 1_000_000}

@@ -30,6 +30,7 @@ from benchmarks.thesis_study import (
     INTERPRETATIONS,
     NOT_RUNNABLE,
     OBSERVATIONS,
+    PAPER_NOT_RUN,
     STATED_BUDGETS,
     TABLES,
     THESIS_NUMBERS,
@@ -226,7 +227,7 @@ def fmt(mean: float, std: float, n: int) -> str:
     return f"{mean:.1f} ± {std:.1f}" if n > 1 else f"{mean:.1f}"
 
 
-def table_markdown(table: str, summary: dict[str, dict[str, Any]]) -> str:
+def table_markdown(table: str, summary: dict[str, dict[str, Any]], profile: str = "") -> str:
     algo, kind, k = TABLES[table]
     columns = [f"N={b}" for b in BINS] if kind == "discrete" else ["value"]
     lines = [
@@ -243,7 +244,10 @@ def table_markdown(table: str, summary: dict[str, dict[str, Any]]) -> str:
             thesis = THESIS_NUMBERS.get((table, observation, bins))
             thesis_text = "not learned" if thesis is None else f"{thesis:.2f}"
             if entry is None:
-                why = NOT_RUNNABLE.get((algo, observation), "not in this profile")
+                default = (
+                    PAPER_NOT_RUN.get(observation, "not in this run") if profile == "paper" else "not in this profile"
+                )
+                why = NOT_RUNNABLE.get((algo, observation), default)
                 ours = f"not run ({why})"
             else:
                 ours = fmt(entry["converged"], entry["converged_std"], entry["seeds"])
@@ -366,7 +370,7 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
             "",
         ]
     for table in TABLES:
-        lines.append(table_markdown(table, summary))
+        lines.append(table_markdown(table, summary, runs_dir.name))
         fig_path = report_dir / f"figure-{table}.png"
         if figure(table, runs, fig_path):
             lines.append(f"![Table {table}'s learning curves]({fig_path.name})\n")
