@@ -205,27 +205,38 @@ def greedy_act(policy: Any):
     return lambda obs: policy.act(obs, None, torch.Generator())  # td3_vtm's actor: deterministic
 
 
+EVAL_BATCH = 10
+"""Greedy episodes run side by side at most (each copy of a rendering variant holds a GL context)."""
+
+
 def evaluate_greedy(act, make_env, episodes: int, seed: int) -> dict[str, Any]:
-    """``episodes`` episodes side by side (envs seeded ``seed``..) under ``act``: their returns and
-    what the policy did in each (:class:`~aorbench.reacher.EpisodeQuality`); detection counts too."""
-    env = GymVecEnv(make_env, num_envs=episodes, seed=seed)
-    obs = env.reset()
-    with torch.no_grad():
-        for _ in range(env.horizon):
-            obs = env.step(act(obs)).obs
-            if bool(env.done.all()):
-                break
-    if len(env.episodes) != episodes:
-        raise AorError(f"greedy evaluation: {len(env.episodes)} of {episodes} episodes ended within the horizon")
-    out: dict[str, Any] = {"returns": [float(x) for x in env.episodes.returns()]}
-    out["quality"] = [q for e in env.vec.envs for q in find_wrapper(e, EpisodeQuality).episodes]
-    detected = [w for w in (find_wrapper(e, DetectedTarget) for e in env.vec.envs) if w is not None]
-    if detected:
-        out["detection"] = {
-            "steps": sum(w.stats.steps for w in detected),
-            "fallbacks": sum(w.stats.missed for w in detected),
-        }
-    env.close()
+    """``episodes`` episodes under ``act`` (episode j on an env seeded ``seed + j``, at most
+    :data:`EVAL_BATCH` side by side): their returns and what the policy did in each
+    (:class:`~aorbench.reacher.EpisodeQuality`), and the detector's counts where it runs."""
+    out: dict[str, Any] = {"returns": [], "quality": []}
+    counts = {"steps": 0, "fallbacks": 0}
+    detects = False
+    for first in range(0, episodes, EVAL_BATCH):
+        n = min(EVAL_BATCH, episodes - first)
+        env = GymVecEnv(make_env, num_envs=n, seed=seed + first)
+        obs = env.reset()
+        with torch.no_grad():
+            for _ in range(env.horizon):
+                obs = env.step(act(obs)).obs
+                if bool(env.done.all()):
+                    break
+        if len(env.episodes) != n:
+            raise AorError(f"greedy evaluation: {len(env.episodes)} of {n} episodes ended within the horizon")
+        out["returns"] += [float(x) for x in env.episodes.returns()]
+        out["quality"] += [q for e in env.vec.envs for q in find_wrapper(e, EpisodeQuality).episodes]
+        for wrapper in (find_wrapper(e, DetectedTarget) for e in env.vec.envs):
+            if wrapper is not None:
+                detects = True
+                counts["steps"] += wrapper.stats.steps
+                counts["fallbacks"] += wrapper.stats.missed
+        env.close()
+    if detects:
+        out["detection"] = counts
     return out
 
 
