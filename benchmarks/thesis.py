@@ -450,9 +450,9 @@ def run_study(
     workers = max(1, min(workers or profile.workers or os.cpu_count() or 1, len(pending) or 1))
     outcomes = []
     if workers == 1:
-        outcomes = [_train_and_store(cell, profile, seed, runs, variant) for cell, seed in pending]
-        for outcome in outcomes:
-            _report(outcome, failed_dir)
+        for cell, seed in pending:  # each reported as it finishes (a long study shows its progress)
+            outcomes.append(_train_and_store(cell, profile, seed, runs, variant))
+            _report(outcomes[-1], failed_dir)
     else:
         # One process per run at a time (spawned: no renderer state is inherited); every run is
         # seeded and single-threaded, so its numbers do not depend on the number of workers.
