@@ -12,7 +12,15 @@ interrupted grid (Ctrl-C, SIGKILL, a reboot) resumes where it stopped by running
 again and ends with exactly the results of an uninterrupted run; a partial or corrupt run folder
 is reported and redone. Runs go longest first, on a local process pool (one torch thread per
 worker) or on Ray. Afterwards RESULTS/all_runs.{parquet,csv} and RESULTS/all_curves.{parquet,csv}
-hold every run as tidy tables, and the report is built into --report-dir.
+hold every run as tidy tables, and the report is built into --report-dir (default paper_tables/
+for the default results folder, RESULTS/paper_tables for any other, so that a grid of another
+results folder never overwrites the main report).
+
+Before anything is built or trained, a grid prints what it is about to do: the profile, the number
+of runs, their cost in core-hours from the last stored estimate (or that it is unknown until
+calibrated), how to stop and resume, and, for the paper profile, the quick profile to try first.
+An output folder that cannot be written (a file, no permission) is refused before that; an
+OSError later (a full disk) is one error line naming the path.
 
 A full replicate (no --only, no --method) then runs the Gymnasium studies at the same profile, one
 run after another: the thesis study on Reacher (thesis-reacher, results in RESULTS/thesis, its
@@ -50,12 +58,13 @@ from tqdm.auto import tqdm
 
 from aorbench.config import parse_overrides
 from aorbench.dataset import BeliefDataset
-from aorbench.errors import AorError, ConfigError, DataError, cli_entry
+from aorbench.errors import AorError, ConfigError, DataError, check_output_folder, cli_entry
 from aorbench.nn import set_threads
 from benchmarks import catalog, gymnasium_studies, settings
 from benchmarks.profiles import PROFILES, Profile, get_profile
 from benchmarks.results import (
     DEFAULT_RESULTS,
+    ESTIMATES_SUBFOLDER,
     RUNS_SUBFOLDER,
     SCHEDULING_GOAL,
     CorruptRun,
@@ -76,7 +85,14 @@ from benchmarks.results import (
     write_estimate,
     write_run,
 )
-from benchmarks.running.executors import RunFailure, default_workers, execute_run, git_commit, make_executor
+from benchmarks.running.executors import (
+    RunFailure,
+    check_address,
+    default_workers,
+    execute_run,
+    git_commit,
+    make_executor,
+)
 from benchmarks.running.grid import (
     SEMANTIC_SECTIONS,
     DatasetRef,
@@ -95,6 +111,9 @@ from benchmarks.studies import STUDIES, Study, get_study
 from data.registry import DATASETS, load_dataset
 
 DEFAULT_REPORT_DIR = Path("paper_tables")
+OWN_REPORT_SUBFOLDER = "paper_tables"
+"""A results folder other than the default gets its report here, inside it (``RESULTS/paper_tables``):
+never over the main report of ``paper_tables/``, and ignored by git wherever the results are."""
 log = logging.getLogger("benchmarks")
 
 
@@ -158,7 +177,9 @@ def add_grid_arguments(parser: argparse.ArgumentParser) -> None:
         help="results folder: runs in RESULTS/runs, tidy tables beside them (default results)",
     )
     parser.add_argument(
-        "--report-dir", type=Path, default=DEFAULT_REPORT_DIR, help="report output (default paper_tables)"
+        "--report-dir",
+        type=Path,
+        help="report output (default: paper_tables for the default results folder, RESULTS/paper_tables for another)",
     )
     parser.add_argument("--no-report", action="store_true", help="run the grid and the tables, skip the report")
     parser.add_argument(
@@ -266,6 +287,98 @@ def _first_difference(stored: Any, expected: Any) -> str:
     return f"stored {stored!r}, now {expected!r}"
 
 
+def report_dir(args: argparse.Namespace) -> Path:
+    """Where the report goes: ``--report-dir``, else ``paper_tables`` for the default results folder
+    and ``RESULTS/paper_tables`` for any other (:data:`OWN_REPORT_SUBFOLDER`)."""
+    if args.report_dir is not None:
+        return Path(args.report_dir)
+    results = Path(args.results)
+    if results.resolve() == DEFAULT_RESULTS.resolve():
+        return DEFAULT_REPORT_DIR
+    return results / OWN_REPORT_SUBFOLDER
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Refuse, before any work, output folders that cannot be written and a Ray address nobody answers."""
+    check_output_folder(args.results, "--results")
+    if not args.no_report and not args.dry_run:
+        check_output_folder(report_dir(args), "--report-dir")
+    if args.executor == "ray" and args.address:
+        check_address(args.address)
+
+
+def core_hours(args: argparse.Namespace, dataset: str, profile: str) -> tuple[float, int, Path] | None:
+    """The last stored estimate of this data set and profile (any hash: the data set is not built
+    yet): its runs' core-hours, its number of runs and its file; None if there is none."""
+    folder = Path(args.results) / ESTIMATES_SUBFOLDER
+    candidates = sorted(folder.glob(f"{dataset}-*-{profile}.json"), key=lambda path: path.stat().st_mtime)
+    for path in reversed(candidates):
+        runs = estimated_runs(path)
+        if runs:
+            return sum(runs.values()) / 3600.0, len(runs), path
+    return None
+
+
+def preamble(args: argparse.Namespace, studies: Sequence[Study], strict: bool, full: bool) -> list[str]:
+    """What a grid is about to do, said before the data set is built: profile, runs, cost, how to
+    stop and resume, and the quick profile as the first thing to try."""
+    profile = get_profile(args.profile)
+    arms = parse_arms(args.arms, profile)
+    per_method, data_options, eval_overrides = split_overrides(parse_overrides(args.overrides))
+    provisional = DatasetRef(args.dataset, "0" * 64, None, tuple(sorted(data_options.items())))
+    grid = build_grid(
+        studies,
+        profile,
+        provisional,
+        seeds=args.seeds,
+        arms=arms,
+        overrides=with_precision(per_method, args.precision),
+        extra_runs=parse_method_options(args.method),
+        strict=strict,
+        eval_overrides=eval_overrides,
+    )
+    seeds = profile.seeds if args.seeds is None else args.seeds
+    gym = " then the Gymnasium studies (thesis-reacher, validation);" if full and not args.no_gymnasium else ""
+    lines = [
+        f"about to run the {profile.name} profile on {args.dataset}: {len(grid.runs)} runs ({len(grid.studies)} "
+        f"studies, {seeds} seed{'s' if seeds != 1 else ''}, arms {', '.join(arms)}; those already finished under "
+        f"{args.results} are skipped);{gym} the report goes to {report_dir(args)}",
+    ]
+    stored = core_hours(args, args.dataset, profile.name)
+    if stored is None:
+        when = "a short calibration runs first" if profile.name in ESTIMATE_UP_FRONT else "--dry-run estimates it"
+        lines.append(f"cost: unknown until calibrated ({when}, after the data set is loaded)")
+    else:
+        hours, n_runs, path = stored
+        lines.append(f"cost: about {hours:,.1f} core-hours for the {n_runs} runs the last estimate ({path}) left to do")
+    lines.append(
+        "stop at any time (Ctrl-C, kill, a crash): the same command resumes where it stopped, finished runs are "
+        "never redone"
+    )
+    if profile.name not in ("smoke", "quick"):
+        lines.append(
+            "new here? try the quick profile first: python -m benchmarks.replicate --profile quick --dataset synth"
+        )
+    lines.append(f"loading the data set {args.dataset} (built and cached on first use)...")
+    return lines
+
+
+def validate_options(args: argparse.Namespace) -> None:
+    """The options checked without any data: raises ConfigError / DataError (one line)."""
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    if args.nodes < 1:
+        raise ConfigError(f"--nodes must be >= 1, got {args.nodes}")
+    if args.executor not in ("local", "ray"):
+        raise ConfigError(f"unknown executor {args.executor!r} (choose from local, ray)")
+    if args.dataset not in DATASETS:
+        raise DataError(f"unknown data set {args.dataset!r} (choose from {', '.join(DATASETS)})")
+    if args.germs_dir is not None and args.dataset != "germs":
+        raise ConfigError("--germs-dir applies to --dataset germs only")
+    if args.dataset == "germs" and args.germs_dir is None:
+        raise DataError("--dataset germs needs --germs-dir PATH (the folder of the GERMS pickles)")
+
+
 def plan(args: argparse.Namespace, studies: Sequence[Study], strict: bool) -> tuple[Plan, BeliefDataset]:
     """Validate every input and resolve the grid; raises AorError before anything is written."""
     profile = get_profile(args.profile)
@@ -273,12 +386,8 @@ def plan(args: argparse.Namespace, studies: Sequence[Study], strict: bool) -> tu
     per_method, data_options, eval_overrides = split_overrides(parse_overrides(args.overrides))
     per_method = with_precision(per_method, args.precision)
     extra_runs = parse_method_options(args.method)
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
-    if args.nodes < 1:
-        raise ConfigError(f"--nodes must be >= 1, got {args.nodes}")
-    if args.executor not in ("local", "ray"):
-        raise ConfigError(f"unknown executor {args.executor!r} (choose from local, ray)")
+    validate_options(args)
+    check_outputs(args)
     dataset, ref = load_grid_dataset(args, data_options)
     grid = build_grid(
         studies,
@@ -758,8 +867,9 @@ def build_outputs(args: argparse.Namespace, runs_root: Path, profile: str) -> No
         print(f"report skipped: benchmarks.report is not available ({error})", file=sys.stderr)
         return
     germs_dir = Path(args.germs_dir) if args.germs_dir else None
-    build_report(runs_root, Path(args.report_dir), profile=profile, germs_dir=germs_dir)
-    print(f"report in {args.report_dir}", file=sys.stderr)
+    out = report_dir(args)
+    build_report(runs_root, out, profile=profile, germs_dir=germs_dir)
+    print(f"report in {out}", file=sys.stderr)
 
 
 def gymnasium_plan(args: argparse.Namespace, full: bool) -> gymnasium_studies.GymPlan | None:
@@ -773,7 +883,14 @@ def gymnasium_plan(args: argparse.Namespace, full: bool) -> gymnasium_studies.Gy
 def run_cli(args: argparse.Namespace, studies: Sequence[Study], strict: bool, full: bool = False) -> int:
     logging.basicConfig(format="warning: %(message)s", level=logging.WARNING)
     set_threads(1)
-    grid_plan, dataset = plan(args, studies, strict)
+    if args.dry_run:
+        grid_plan, dataset = plan(args, studies, strict)
+    else:
+        validate_options(args)
+        check_outputs(args)
+        for line in preamble(args, studies, strict, full):
+            print(line, flush=True)
+        grid_plan, dataset = plan(args, studies, strict)
     gym_plan = gymnasium_plan(args, full)
     if args.dry_run:
         dry_run(grid_plan, dataset, args)
@@ -794,7 +911,7 @@ def run_cli(args: argparse.Namespace, studies: Sequence[Study], strict: bool, fu
     for line in gym_plan.lines() if gym_plan and gym_plan.to_do else []:
         print(f"after the grid, {line}", file=sys.stderr)
     failures = run_plan(grid_plan, dataset, args, estimates)
-    gym_status = gymnasium_studies.run(gym_plan, Path(args.results), Path(args.report_dir)) if gym_plan else 0
+    gym_status = gymnasium_studies.run(gym_plan, Path(args.results), report_dir(args)) if gym_plan else 0
     build_outputs(args, grid_plan.runs_root, grid_plan.profile.name)
     if failures:
         print(

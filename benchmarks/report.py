@@ -1,6 +1,7 @@
 """Rebuild every table, figure and the report from stored results alone, without training.
 
     python -m benchmarks.report [--results DIR] [--out DIR] [--profile NAME] [--germs-dir PATH]
+    python -m benchmarks.report --docs     # rewrite the generated blocks of README.md and docs/*.md
 
 reads the run folders of ``DIR/runs`` (default ``results/runs``; every folder verified against its
 checksums), keeps one profile (default: the largest one stored), and writes into ``--out``
@@ -16,6 +17,10 @@ Studies whose runs are missing are listed as not run, with the command that prod
 Nothing is written when the input is bad (no results, results of several data sets, a corrupt run
 folder, an unknown profile): a one-line error and exit status 2. The same results give the same
 bytes: no dates or paths in the output, fixed figure metadata.
+
+``--docs`` trains and reads nothing of a results folder: it rewrites the marked blocks of README.md
+and docs/*.md (under the current folder) from the committed reference reports
+(:mod:`benchmarks.reporting.docs_blocks`).
 """
 
 from __future__ import annotations
@@ -37,12 +42,12 @@ from typing import Any
 
 from aorbench.config import config_from_dict
 from aorbench.dataset import BeliefDataset
-from aorbench.errors import AorError, DataError, cli_entry
+from aorbench.errors import AorError, DataError, check_output_folder, cli_entry
 from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
 from benchmarks import catalog, results
 from benchmarks.profiles import PROFILES
-from benchmarks.reporting import figures, tables, thesis_report, why
+from benchmarks.reporting import docs_blocks, figures, tables, thesis_report, why
 from benchmarks.reporting.claims import budget_fractions, evaluate_claims
 from benchmarks.reporting.figures import FigureOutput
 from benchmarks.reporting.tables import Table
@@ -629,12 +634,22 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report folder (default paper_tables)")
     parser.add_argument("--profile", help=f"the profile to report ({', '.join(PROFILES)}; default: the largest stored)")
     parser.add_argument("--germs-dir", type=Path, help="GERMS release folder, for the data set table of germs results")
+    parser.add_argument(
+        "--docs",
+        action="store_true",
+        help="instead: rewrite the generated blocks of README.md and docs/*.md from the committed references",
+    )
     return parser.parse_args(argv)
 
 
 @cli_entry
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.docs:
+        for path in docs_blocks.write_docs(Path.cwd()):
+            print(f"rewrote {path}", file=sys.stderr)
+        return 0
+    check_output_folder(args.out, "--out")  # before the work, not after it
     started = time.perf_counter()
     path = build_report(args.results, args.out, args.profile, args.germs_dir)
     print(f"report in {path} ({time.perf_counter() - started:.1f} s)", file=sys.stderr)

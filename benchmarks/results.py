@@ -275,6 +275,12 @@ def verify_folder(folder: Path) -> RunKey:
         key = RunKey.from_dict(stored_config(folder)["key"])
     except (ValueError, KeyError, TypeError) as error:
         raise CorruptRun(f"run folder {folder}: {CONFIG_FILE} has no valid key ({error})") from None
+    try:  # it verifies, yet it must also parse: the report and the estimates read it
+        provenance = json.loads((folder / PROVENANCE_FILE).read_text())
+    except (OSError, ValueError) as error:
+        raise CorruptRun(f"run folder {folder}: {PROVENANCE_FILE} does not parse ({error})") from None
+    if not isinstance(provenance, dict):
+        raise CorruptRun(f"run folder {folder}: {PROVENANCE_FILE} is not a JSON object")
     if key.folder_name != folder.name:
         raise CorruptRun(f"run folder {folder} holds the run {key.folder_name}")
     return key
@@ -700,10 +706,18 @@ def read_results(results_root: Path, profile: str | None = None, curve_metrics: 
     folders = run_folders(runs_root)
     if not folders:
         raise AorError(f"no stored runs under {runs_root} (run python -m benchmarks.replicate first)")
-    try:
-        keys = [verify_folder(folder) for folder in folders]
-    except CorruptRun as error:
-        raise AorError(f"{error}; rerun python -m benchmarks.replicate to redo it") from None
+    keys, corrupt = [], []
+    for folder in folders:
+        try:
+            keys.append(verify_folder(folder))
+        except CorruptRun as error:
+            corrupt.append(str(error))
+    if corrupt:
+        listing = "; ".join(corrupt)
+        raise AorError(
+            f"{len(corrupt)} corrupt run folder{'s' if len(corrupt) != 1 else ''} under {runs_root}: {listing}; "
+            "rerun python -m benchmarks.replicate to redo them"
+        )
     runs = load_runs(runs_root)
     dataset, digest = require_one_dataset(runs, where=str(runs_root))
     present = set(runs["profile"])

@@ -20,11 +20,13 @@ Both yield results as runs finish, in any order; a run that raises is yielded as
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
 import multiprocessing
 import os
 import platform
 import random
+import socket
 import subprocess
 import threading
 import time
@@ -318,8 +320,14 @@ class LocalExecutor:
             for future in concurrent.futures.as_completed(futures):
                 yield future.result()
         except BaseException:
-            # Interrupted (Ctrl-C) or abandoned: drop the queued runs instead of finishing them.
+            # Interrupted (Ctrl-C, SIGTERM) or abandoned: drop the queued runs instead of finishing them,
+            # and stop the running ones (their results would be thrown away; the grid redoes them), so the
+            # driver exits, and releases the results folder's lock, at once.
+            processes = list((getattr(pool, "_processes", None) or {}).values())
             pool.shutdown(wait=False, cancel_futures=True)
+            for process in processes:
+                with contextlib.suppress(OSError, ValueError, AttributeError):
+                    process.terminate()
             raise
         pool.shutdown()
 
@@ -338,6 +346,8 @@ class RayExecutor:
             raise AorError("--executor ray needs Ray: pip install 'aorbench[ray]'") from None
         if address and workers is not None:
             raise AorError("--workers sets a local Ray instance's CPUs; a cluster's are its nodes' --num-cpus")
+        if address:
+            check_address(address)
         self.ray = ray
         self.workers = workers
         self.address = address
@@ -377,6 +387,31 @@ class RayExecutor:
         finally:
             if started_here:
                 ray.shutdown()
+
+
+ADDRESS_TIMEOUT_S = 10.0
+"""How long ``--address`` may take to accept a TCP connection before the grid gives up (``ray.init``
+itself would wait for minutes, holding the results folder's lock)."""
+
+
+def check_address(address: str, timeout_s: float = ADDRESS_TIMEOUT_S) -> None:
+    """Refuse (one line) a Ray ``--address`` that is malformed or where nothing accepts a TCP
+    connection within ``timeout_s``. ``auto`` (Ray's own lookup of a local cluster) is left to Ray."""
+    if address == "auto":
+        return
+    where = address.removeprefix("ray://")
+    host, sep, port_text = where.rpartition(":")
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise AorError(f"--address {address!r} must be HOST:PORT (the head's, from ray start --head --port=PORT)")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port_text)), timeout=timeout_s):
+            pass
+    except OSError as error:
+        reason = "timed out" if isinstance(error, TimeoutError) else (error.strerror or str(error))
+        raise AorError(
+            f"--address {address}: no Ray head answers there within {timeout_s:g} s ({reason}); "
+            "start one with ray start --head --port=PORT"
+        ) from None
 
 
 def make_executor(name: str, workers: int | None, address: str | None) -> LocalExecutor | RayExecutor:

@@ -1,0 +1,213 @@
+"""Numbers in README.md and docs/ that cannot drift: marked blocks generated from a committed reference.
+
+A generated block in a Markdown file reads
+
+    <!-- aorbench:NAME [reference=paper_tables/FOLDER] -->
+    ...what render_block(NAME) gives, never edited by hand...
+    <!-- /aorbench:NAME -->
+
+``python -m benchmarks.report --docs`` rewrites every block of README.md and docs/*.md from the
+committed report it names (default :data:`REFERENCE`) or, for the verdict rules, from the code that
+applies them; ``tests/test_docs.py`` fails when a block differs from what it renders, and when a
+result number quoted outside the blocks (:func:`quoted_numbers`) appears in no committed reference.
+Nothing here reads a results folder: a block is a function of committed files and of the code.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from aorbench.errors import AorError
+from benchmarks.reporting import tables
+
+REFERENCE = Path("paper_tables/reference-paper-synth")
+"""The committed report the answer comes from unless a block names another."""
+REFERENCES_GLOB = "paper_tables/reference*"
+"""Every committed reference: a result number quoted in the docs must appear in one of them."""
+DOC_FILES = ("README.md", "docs/*.md")
+NUMBER_CHECKED = ("README.md", "docs/results.md", "docs/statistics.md", "docs/gymnasium.md")
+"""The documents whose result numbers (:data:`RESULT_NUMBER`) must come from a committed reference;
+machine timings live in docs/cost.md and docs/performance.md, which this rule does not read."""
+
+BLOCK = re.compile(
+    r"<!-- aorbench:(?P<name>[a-z-]+)(?P<args>(?: [a-z]+=[^ >]+)*) -->\n(?P<body>.*?)<!-- /aorbench:(?P=name) -->",
+    re.S,
+)
+RESULT_NUMBER = re.compile(r"(?<![\d.])0\.\d{3}(?![\d])")
+"""An accuracy-like number as the report prints them: 0.ddd (a sign before it is not part of it)."""
+_ANY_NUMBER = re.compile(r"(?<![\d.])\d+\.\d+")
+
+
+# Reading a committed report's tables --------------------------------------------------------------
+def markdown_table(path: Path) -> tuple[list[str], list[list[str]]]:
+    """The header and rows of the first Markdown table of ``path`` (a report's ``tables/NAME.md``)."""
+    if not path.is_file():
+        raise AorError(f"{path} is missing: the reference report it belongs to is not committed (or was renamed)")
+    rows = [line for line in path.read_text().splitlines() if line.startswith("|")]
+    cells = [[cell.strip() for cell in line.strip().strip("|").split("|")] for line in rows]
+    if len(cells) < 2:
+        raise AorError(f"{path} holds no Markdown table")
+    return cells[0], [row for row in cells[2:]]
+
+
+def render_table(header: list[str], rows: Iterable[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def select(header: list[str], rows: list[list[str]], columns: list[str]) -> tuple[list[str], list[list[str]]]:
+    missing = [name for name in columns if name not in header]
+    if missing:
+        raise AorError(f"the reference table has no column {', '.join(missing)} (it has {', '.join(header)})")
+    index = [header.index(name) for name in columns]
+    return columns, [[row[i] for i in index] for row in rows]
+
+
+def report_title(reference: Path) -> str:
+    """``synth data set, paper profile`` from the report's first heading."""
+    first = (reference / "report.md").read_text().splitlines()[0]
+    return first.split(": ", 1)[1] if ": " in first else first.lstrip("# ")
+
+
+def _seed_counts(seeds: list[str]) -> str:
+    counts = sorted({int(value) for value in seeds if value.isdigit()})
+    if not counts:
+        return "seeds unknown"
+    if len(counts) == 1:
+        return f"{counts[0]} seed{'s' if counts[0] != 1 else ''} per configuration"
+    return f"{counts[0]}-{counts[-1]} seeds per configuration (the seeds column says which)"
+
+
+def _budget(reference: Path) -> str:
+    header, rows = markdown_table(reference / "tables" / "claims_summary.md")
+    shares = sorted({row[header.index("budget")] for row in rows}, key=lambda text: float(text.rstrip("%") or 0))
+    return shares[0] if len(shares) == 1 else f"{shares[0]}-{shares[-1]}"
+
+
+# The blocks ---------------------------------------------------------------------------------------
+def answer(reference: Path) -> str:
+    """The leaderboard, trimmed to what a first reading needs, with its seeds and budget stated."""
+    header, rows = markdown_table(reference / "tables" / "leaderboard_left.md")
+    last_k = [name for name in header if name.startswith("k=")][-1]
+    columns, chosen = select(header, rows, ["rank", "method", "seeds", last_k, "mean k=1..T", "95% CI"])
+    seeds = [row[header.index("seeds")] for row in rows]
+    one_seed = any(value == "1" for value in seeds)
+    note = (
+        f"From [`{reference.as_posix()}/`]({reference.as_posix()}/README.md) ({report_title(reference)}, left arm; "
+        f"{_seed_counts(seeds)}; {_budget(reference)} of the papers' training budgets). Accuracy after k planned "
+        "moves, mean ± std over seeds; the 95% t-interval of the mean over k = 1..T."
+    )
+    if one_seed:
+        note += (
+            " A row of one seed is a single draw, with no interval: descriptive, not a verdict (the claims and "
+            "their verdicts are in the report)."
+        )
+    return render_table(columns, chosen) + "\n" + note + "\n"
+
+
+def verdict_counts(reference: Path) -> str:
+    """The report's verdict counts per paper, as committed."""
+    header, rows = markdown_table(reference / "tables" / "verdict_counts.md")
+    return render_table(header, rows) + f"\n({report_title(reference)}; `{reference.as_posix()}/`.)\n"
+
+
+def why_best(reference: Path) -> str:
+    """The why-studies' best learned planner per setting against random, as committed."""
+    header, rows = markdown_table(reference / "tables" / "why_best_per_setting.md")
+    wanted = ["setting", "best learned planner", "accuracy at T", "random", "oracle (cheats)", "best − random [95% CI]"]
+    wanted += [name for name in header if name.startswith("best − full moves")]
+    columns, chosen = select(header, rows, wanted)
+    return render_table(columns, chosen) + f"\n({report_title(reference)}; `{reference.as_posix()}/`.)\n"
+
+
+def verdict_rules(reference: Path) -> str:
+    """The verdict rules as the report states them (from the code that applies them)."""
+    return "".join(f"- {rule}\n" for rule in tables.verdict_rules_text())
+
+
+BLOCKS: dict[str, Callable[[Path], str]] = {
+    "answer": answer,
+    "verdict-counts": verdict_counts,
+    "why-best": why_best,
+    "verdict-rules": verdict_rules,
+}
+
+
+def _arguments(text: str) -> dict[str, str]:
+    return dict(item.split("=", 1) for item in text.split())
+
+
+def render_block(name: str, arguments: str, root: Path) -> str:
+    if name not in BLOCKS:
+        raise AorError(f"unknown generated block aorbench:{name} (known: {', '.join(BLOCKS)})")
+    options = _arguments(arguments)
+    unknown = set(options) - {"reference"}
+    if unknown:
+        raise AorError(f"block aorbench:{name}: unknown option {', '.join(sorted(unknown))}")
+    return BLOCKS[name](Path(root) / options.get("reference", REFERENCE.as_posix()))
+
+
+def rewrite(text: str, root: Path) -> str:
+    """``text`` with every generated block rendered afresh."""
+
+    def replace(match: re.Match[str]) -> str:
+        body = render_block(match["name"], match["args"], root)
+        return f"<!-- aorbench:{match['name']}{match['args']} -->\n{body}<!-- /aorbench:{match['name']} -->"
+
+    return BLOCK.sub(replace, text)
+
+
+def stale_blocks(text: str, root: Path) -> list[str]:
+    """Names of the blocks of ``text`` whose body differs from what they render."""
+    return [
+        match["name"]
+        for match in BLOCK.finditer(text)
+        if match["body"] != render_block(match["name"], match["args"], root)
+    ]
+
+
+def doc_files(root: Path) -> list[Path]:
+    root = Path(root)
+    return sorted({path for pattern in DOC_FILES for path in root.glob(pattern) if path.is_file()})
+
+
+def write_docs(root: Path) -> list[Path]:
+    """Rewrite the generated blocks of README.md and docs/*.md under ``root``; return the files changed."""
+    changed = []
+    for path in doc_files(root):
+        text = path.read_text()
+        new = rewrite(text, root)
+        if new != text:
+            path.write_text(new)
+            changed.append(path)
+    return changed
+
+
+# Quoted numbers -----------------------------------------------------------------------------------
+def outside_blocks(text: str) -> str:
+    return BLOCK.sub("", text)
+
+
+def quoted_numbers(text: str) -> list[str]:
+    """The result numbers (0.ddd) quoted in ``text`` outside its generated blocks."""
+    return RESULT_NUMBER.findall(outside_blocks(text))
+
+
+def reference_numbers(root: Path) -> set[str]:
+    """Every number of the committed references' tables, figure data and reports, as the report
+    rounds them (3 decimals): the numbers a document may quote."""
+    found: set[str] = set()
+    for folder in sorted(Path(root).glob(REFERENCES_GLOB)):
+        for path in sorted(folder.rglob("*")):
+            # README.md of a reference is written by hand: only what the report generated counts.
+            if path.suffix not in (".md", ".csv") or not path.is_file() or path.name == "README.md":
+                continue
+            for token in _ANY_NUMBER.findall(path.read_text()):
+                value = abs(float(token))
+                found.add(token)
+                if value < 1:
+                    found.add(f"{value:.3f}")
+    return found
