@@ -29,6 +29,7 @@ import pandas as pd
 import seaborn
 import torch
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from aorbench.env import ViewpointPlanningVecEnv
@@ -519,3 +520,82 @@ def configuration_entries(stored: StoredResults) -> list[ResolvedEntry]:
         ResolvedEntry(method, variant, f"{method}/{variant}", "", method_cheats(method))
         for method, variant in configurations.itertuples(index=False)
     ]
+
+
+# The headline figure -------------------------------------------------------------------------------
+LEARNED, BLIND, BOUND = "learned planners", "blind baselines", "bounds"
+LINE_KIND_STYLES: dict[str, str] = {LEARNED: "-", BLIND: "--", BOUND: ":"}
+"""One line style per kind of entry in the headline figure: learned planners solid, blind baselines
+(random, sequential moves) dashed, bounds (the first view alone below, the cheating oracle above) dotted."""
+BOUND_METHODS = ("single_view",)
+"""Baselines that bound the planners rather than compete with them (the oracle, which cheats, is one too)."""
+HEADLINE_COLORS: tuple[tuple[float, float, float] | str, ...] = (
+    *(color for index, color in enumerate(COLORS) if index != 7),  # the palette's grey is the oracle's
+    "#000000",
+    "#8b0000",
+    "#006400",
+    "#00008b",
+    "#8b4513",
+    "#9400d3",
+)
+"""Distinct colours, one per line of the headline figure (the cheating oracle keeps CHEAT_COLOR)."""
+
+
+def line_kind(method: str) -> str:
+    """:data:`LEARNED`, :data:`BLIND` or :data:`BOUND` for a method (or baseline) name."""
+    if method_cheats(method) or method in BOUND_METHODS:
+        return BOUND
+    if catalog.is_available(method) and catalog.get_entry(method).baseline:
+        return BLIND
+    return LEARNED
+
+
+def line_kinds(study: Study) -> dict[str, str]:
+    """The kind of every line of ``study``'s figure, by its legend label."""
+    return {entry.label: line_kind(entry.method) for entry in study_entries(study)}
+
+
+def headline_figure(panels: Sequence[Panel], kinds: dict[str, str]) -> Figure:
+    """Accuracy against k, one wide panel per arm: line style by kind (``kinds``: label -> kind, as
+    :func:`line_kinds` gives; unknown labels are learned planners), each line its own colour (the same
+    entry keeps its colour across panels), a light 95% CI band, and the legend beside the axes, grouped
+    by kind under a heading each."""
+    labels = list(dict.fromkeys(line.label for panel in panels for line in panel.lines if not line.cheats))
+    if len(labels) > len(HEADLINE_COLORS):
+        raise ValueError(f"{len(labels)} lines but {len(HEADLINE_COLORS)} distinct colours for the headline figure")
+    color_of = dict(zip(labels, HEADLINE_COLORS, strict=False))
+    order = list(LINE_KIND_STYLES)
+    with matplotlib.rc_context(STYLE):
+        figure = Figure(figsize=(9.0, 4.2 * len(panels)), layout="constrained")
+        axes = figure.subplots(len(panels), 1, squeeze=False)[:, 0]
+        for axis, panel in zip(axes, panels, strict=True):
+            handles: dict[str, list[Line2D]] = {kind: [] for kind in order}
+            for index, line in enumerate(panel.lines):
+                b = line.band
+                kind = BOUND if line.cheats else kinds.get(line.label, LEARNED)
+                color = CHEAT_COLOR if line.cheats else color_of[line.label]
+                (drawn,) = axis.plot(
+                    b.x,
+                    b.mean,
+                    color=color,
+                    linestyle=LINE_KIND_STYLES[kind],
+                    marker=MARKERS[index % len(MARKERS)],
+                    markersize=4,
+                    linewidth=1.8,
+                    label=f"{line.label} (n={b.n_seeds})",
+                )
+                handles[kind].append(drawn)
+                if b.n_seeds > 1:
+                    axis.fill_between(b.x, b.ci_low, b.ci_high, color=color, alpha=0.12, linewidth=0)
+            axis.set_title(panel.title)
+            axis.set_xlabel("planned moves k (k = 0: the first view alone)")
+            axis.set_ylabel("recognition accuracy")
+            axis.xaxis.set_major_locator(MaxNLocator(integer=True))
+            legend: list[Line2D] = []
+            for kind in order:
+                if handles[kind]:
+                    style = {"-": "solid", "--": "dashed", ":": "dotted"}[LINE_KIND_STYLES[kind]]
+                    legend.append(Line2D([], [], linestyle="none", label=f"{kind} ({style})"))
+                    legend += handles[kind]
+            axis.legend(handles=legend, fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return figure
