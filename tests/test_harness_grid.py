@@ -28,7 +28,9 @@ from benchmarks import replicate, results
 from benchmarks.studies import get_study, resolve
 from tests.conftest import SMALL_SYNTH
 
-pytestmark = pytest.mark.usefixtures("small_synth")  # built once; the CLIs load it from the cache
+# small_synth: built once, the CLIs load it from the cache; one xdist worker for the whole module (its
+# module-scoped reference grid, and the Ray tests, which must not start two Ray instances at once).
+pytestmark = [pytest.mark.usefixtures("small_synth"), pytest.mark.xdist_group("test_harness_grid")]
 
 REPO = Path(__file__).resolve().parent.parent
 EXAMPLE = ("cem_linear", "methods.examples.cem_linear")

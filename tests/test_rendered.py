@@ -22,6 +22,10 @@ from data.rendered import RenderedConfig, plan_tracks, render_cache_folder, rend
 from data.rendered_scene import UNITS_PER_TURN, SceneRenderer, inspect_mesh, mesh_candidates
 from data.store import cached_build
 
+# Its module fixtures are costly: under pytest-xdist (--dist loadgroup) its tests share one worker.
+pytestmark = pytest.mark.xdist_group("test_rendered")
+
+
 TINY = RenderedConfig(
     n_objects=3,
     tracks_train=2,

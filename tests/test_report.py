@@ -22,6 +22,10 @@ from data.rendered_report import EXAMPLES_FILE
 from data.store import cache_root, save
 from methods.td3_vtm import DeterministicPolicy
 
+# Its module fixtures are costly: under pytest-xdist (--dist loadgroup) its tests share one worker.
+pytestmark = pytest.mark.xdist_group("test_report")
+
+
 HORIZON = 4
 N_CLASSES = 4
 

@@ -22,6 +22,9 @@ from benchmarks import catalog
 from methods import sb3_peers
 from methods.sb3_peers import Config, StableBaselinesPolicy
 
+# Its module fixtures are costly: under pytest-xdist (--dist loadgroup) its tests share one worker.
+pytestmark = pytest.mark.xdist_group("test_sb3_peers")
+
 #: Off-policy runs small enough for unit tests: gradient steps from the 33rd transition on.
 TINY_OFF_POLICY = {
     "total_timesteps": 96,

@@ -18,6 +18,10 @@ from benchmarks.settings import SETTINGS, join_variant, split_variant
 from benchmarks.studies import WHY_STUDIES, get_study, resolve
 from tests.conftest import SMALL_SYNTH
 
+# Its module fixtures are costly: under pytest-xdist (--dist loadgroup) its tests share one worker.
+pytestmark = pytest.mark.xdist_group("test_why_studies")
+
+
 DATA = DatasetRef("synth", "0" * 64)
 
 

@@ -78,7 +78,7 @@ def _seed_counts(seeds: list[str]) -> str:
         return "seeds unknown"
     if len(counts) == 1:
         return f"{counts[0]} seed{'s' if counts[0] != 1 else ''} per configuration"
-    return f"{counts[0]}-{counts[-1]} seeds per configuration (the seeds column says which)"
+    return f"{counts[0]}-{counts[-1]} seeds per configuration, as the seeds column says"
 
 
 def _budget(reference: Path) -> str:
@@ -88,7 +88,12 @@ def _budget(reference: Path) -> str:
 
 
 # The blocks ---------------------------------------------------------------------------------------
-def answer(reference: Path) -> str:
+def _where(reference: Path) -> str:
+    """The reference's folder as the repository names it (``paper_tables/NAME/``)."""
+    return f"paper_tables/{reference.name}/"
+
+
+def answer(reference: Path, options: dict[str, str]) -> str:
     """The leaderboard, trimmed to what a first reading needs, with its seeds and budget stated."""
     header, rows = markdown_table(reference / "tables" / "leaderboard_left.md")
     last_k = [name for name in header if name.startswith("k=")][-1]
@@ -96,7 +101,7 @@ def answer(reference: Path) -> str:
     seeds = [row[header.index("seeds")] for row in rows]
     one_seed = any(value == "1" for value in seeds)
     note = (
-        f"From [`{reference.as_posix()}/`]({reference.as_posix()}/README.md) ({report_title(reference)}, left arm; "
+        f"From `{_where(reference)}` ({report_title(reference)}, left arm; "
         f"{_seed_counts(seeds)}; {_budget(reference)} of the papers' training budgets). Accuracy after k planned "
         "moves, mean ± std over seeds; the 95% t-interval of the mean over k = 1..T."
     )
@@ -108,28 +113,71 @@ def answer(reference: Path) -> str:
     return render_table(columns, chosen) + "\n" + note + "\n"
 
 
-def verdict_counts(reference: Path) -> str:
+def verdict_counts(reference: Path, options: dict[str, str]) -> str:
     """The report's verdict counts per paper, as committed."""
     header, rows = markdown_table(reference / "tables" / "verdict_counts.md")
-    return render_table(header, rows) + f"\n({report_title(reference)}; `{reference.as_posix()}/`.)\n"
+    return render_table(header, rows) + f"\n({report_title(reference)}; `{_where(reference)}`.)\n"
 
 
-def why_best(reference: Path) -> str:
+def why_best(reference: Path, options: dict[str, str]) -> str:
     """The why-studies' best learned planner per setting against random, as committed."""
     header, rows = markdown_table(reference / "tables" / "why_best_per_setting.md")
     wanted = ["setting", "best learned planner", "accuracy at T", "random", "oracle (cheats)", "best − random [95% CI]"]
     wanted += [name for name in header if name.startswith("best − full moves")]
     columns, chosen = select(header, rows, wanted)
-    return render_table(columns, chosen) + f"\n({report_title(reference)}; `{reference.as_posix()}/`.)\n"
+    return render_table(columns, chosen) + f"\n({report_title(reference)}; `{_where(reference)}`.)\n"
 
 
-def verdict_rules(reference: Path) -> str:
+def verdict_rules(reference: Path, options: dict[str, str]) -> str:
     """The verdict rules as the report states them (from the code that applies them)."""
     return "".join(f"- {rule}\n" for rule in tables.verdict_rules_text())
 
 
-BLOCKS: dict[str, Callable[[Path], str]] = {
+def table(reference: Path, options: dict[str, str]) -> str:
+    """One of the reference's tables as committed (``name=NAME``: ``tables/NAME.md``)."""
+    if "name" not in options:
+        raise AorError("block aorbench:table needs name=TABLE (a file tables/TABLE.md of the reference)")
+    header, rows = markdown_table(reference / "tables" / f"{options['name']}.md")
+    return render_table(header, rows) + f"\n(`{_where(reference)}tables/{options['name']}.md`.)\n"
+
+
+ROOT_PACKAGES = ("aorbench", "aorgym", "data", "methods", "baselines", "benchmarks")
+WINGS = ("benchmarks.running", "benchmarks.reporting", "benchmarks.perf")
+"""Sub-packages of the harness drawn as one box each (every other module of ``benchmarks`` is its own)."""
+
+
+def _box(module: str) -> str:
+    parts = module.split(".")
+    if parts[0] != "benchmarks":
+        return parts[0]
+    for wing in WINGS:
+        if module == wing or module.startswith(wing + "."):
+            return wing
+    return module
+
+
+def import_graph(reference: Path, options: dict[str, str]) -> str:
+    """The project's imports between boxes (a top-level package, a harness wing, or a harness module),
+    read from the code by grimp (import-linter's graph): one line per importer, and every circle."""
+    import grimp
+
+    graph = grimp.build_graph(*ROOT_PACKAGES)
+    edges: dict[str, set[str]] = {}
+    for module in graph.modules:
+        for imported in graph.find_modules_directly_imported_by(module):
+            a, b = _box(module), _box(imported)
+            if a != b:
+                edges.setdefault(a, set()).add(b)
+    lines = [f"{a} -> {', '.join(sorted(b))}" for a, b in sorted(edges.items())]
+    circles = sorted(f"{a} <-> {b}" for a in edges for b in edges[a] if a < b and a in edges.get(b, set()))
+    lines += [f"circle: {circle}" for circle in circles] or ["no circle between boxes"]
+    return "```\n" + "\n".join(lines) + "\n```\n"
+
+
+BLOCKS: dict[str, Callable[[Path, dict[str, str]], str]] = {
+    "imports": import_graph,
     "answer": answer,
+    "table": table,
     "verdict-counts": verdict_counts,
     "why-best": why_best,
     "verdict-rules": verdict_rules,
@@ -144,10 +192,10 @@ def render_block(name: str, arguments: str, root: Path) -> str:
     if name not in BLOCKS:
         raise AorError(f"unknown generated block aorbench:{name} (known: {', '.join(BLOCKS)})")
     options = _arguments(arguments)
-    unknown = set(options) - {"reference"}
+    unknown = set(options) - {"reference", "name"}
     if unknown:
         raise AorError(f"block aorbench:{name}: unknown option {', '.join(sorted(unknown))}")
-    return BLOCKS[name](Path(root) / options.get("reference", REFERENCE.as_posix()))
+    return BLOCKS[name](Path(root) / options.get("reference", REFERENCE.as_posix()), options)
 
 
 def rewrite(text: str, root: Path) -> str:
