@@ -12,6 +12,7 @@ unwinds (locks are released, worker pools shut down) and the exit status is 143 
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import functools
 import os
@@ -20,6 +21,7 @@ import sys
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import NoReturn
 
 
 class AorError(Exception):
@@ -37,6 +39,13 @@ class ConfigError(AorError):
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt (so every ``finally`` and
     ``except BaseException`` that cleans up after Ctrl-C cleans up after SIGTERM too)."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are ConfigErrors: one line and exit status 2 via :func:`cli_entry`."""
+
+    def error(self, message: str) -> NoReturn:
+        raise ConfigError(f"{message} (see {self.prog} --help)")
 
 
 EXIT_USER_ERROR = 2

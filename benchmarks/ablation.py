@@ -18,8 +18,8 @@ import argparse
 import importlib
 import sys
 
-from aorbench.errors import cli_entry
-from benchmarks.replicate import OneLineParser, add_grid_arguments, run_cli
+from aorbench.errors import OneLineParser, cli_entry
+from benchmarks.replicate import add_grid_arguments, run_cli
 from benchmarks.studies import STUDIES, StudyUnavailable, get_study, resolve
 
 #: Studies on Gymnasium tasks, outside the viewpoint-planning grid: name -> (module, what it replicates).

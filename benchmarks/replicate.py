@@ -52,13 +52,13 @@ from collections import defaultdict
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 from tqdm.auto import tqdm
 
 from aorbench.config import parse_overrides
 from aorbench.dataset import BeliefDataset
-from aorbench.errors import AorError, ConfigError, DataError, check_output_folder, cli_entry
+from aorbench.errors import AorError, ConfigError, DataError, OneLineParser, check_output_folder, cli_entry
 from aorbench.nn import set_threads
 from benchmarks import catalog, gymnasium_studies, settings
 from benchmarks.profiles import PROFILES, Profile, get_profile
@@ -115,13 +115,6 @@ OWN_REPORT_SUBFOLDER = "paper_tables"
 """A results folder other than the default gets its report here, inside it (``RESULTS/paper_tables``):
 never over the main report of ``paper_tables/``, and ignored by git wherever the results are."""
 log = logging.getLogger("benchmarks")
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse whose usage errors are ConfigErrors: one line and exit status 2 via cli_entry."""
-
-    def error(self, message: str) -> NoReturn:
-        raise ConfigError(f"{message} (see {self.prog} --help)")
 
 
 def add_grid_arguments(parser: argparse.ArgumentParser) -> None:

@@ -42,7 +42,7 @@ from typing import Any
 
 from aorbench.config import config_from_dict
 from aorbench.dataset import BeliefDataset
-from aorbench.errors import AorError, DataError, check_output_folder, cli_entry
+from aorbench.errors import AorError, DataError, OneLineParser, check_output_folder, cli_entry
 from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
 from benchmarks import catalog, results
@@ -624,7 +624,7 @@ def build_report(
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.report", description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(prog="python -m benchmarks.report", description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--results",
         type=Path,

@@ -263,3 +263,8 @@ def test_the_main_job_says_what_it_will_do_before_building_the_data_set(tmp_path
     with pytest.raises(Stop):
         replicate.main(argv)
     assert "cost: about 3.5 core-hours for the 2 runs" in said[0]
+
+
+def test_a_bad_report_option_is_one_line(capsys):
+    assert report.main(["--bogus"]) == 2
+    assert "unrecognized arguments: --bogus" in _one_error_line(capsys)
