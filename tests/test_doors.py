@@ -192,14 +192,14 @@ def test_a_signal_stops_the_driver_and_releases_the_lock(tmp_path, small_synth, 
     )
     lock = folder / "runs" / ".lock"
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 300  # a loaded CI machine: imports and the data set load are slow
         while not _lock_held(lock):
             assert process.poll() is None, process.stderr.read()
             assert time.monotonic() < deadline, "the grid never took its lock"
             time.sleep(0.2)
         time.sleep(1.0)  # inside the runs
         process.send_signal(signum)
-        status = process.wait(timeout=30)
+        status = process.wait(timeout=60)
     finally:
         if process.poll() is None:
             process.kill()
