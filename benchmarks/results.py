@@ -281,6 +281,13 @@ def verify_folder(folder: Path) -> RunKey:
         raise CorruptRun(f"run folder {folder}: {PROVENANCE_FILE} does not parse ({error})") from None
     if not isinstance(provenance, dict):
         raise CorruptRun(f"run folder {folder}: {PROVENANCE_FILE} is not a JSON object")
+    times = provenance.get("wall_time_s")
+    if not isinstance(times, dict) or not all(isinstance(times.get(part), int | float) for part in ("train", "eval")):
+        raise CorruptRun(f"run folder {folder}: {PROVENANCE_FILE} has no wall_time_s of train and eval")
+    with open(folder / EVALUATION_FILE) as handle:
+        header = handle.readline().strip().split(",")
+    if not set(EVALUATION_COLUMNS) <= set(header):
+        raise CorruptRun(f"run folder {folder}: {EVALUATION_FILE} lacks the columns {', '.join(EVALUATION_COLUMNS)}")
     if key.folder_name != folder.name:
         raise CorruptRun(f"run folder {folder} holds the run {key.folder_name}")
     return key

@@ -119,6 +119,23 @@ def test_an_unparsable_provenance_is_a_corrupt_run_naming_its_folder(tmp_path):
     assert results.list_runs(runs_root) == []  # skipped as corrupt, so a grid redoes it
 
 
+@pytest.mark.parametrize(
+    ("name", "text", "message"),
+    [
+        (results.PROVENANCE_FILE, '{"wall_time_s": {"train": 1.0}}', "has no wall_time_s of train and eval"),
+        (results.PROVENANCE_FILE, "[]", "is not a JSON object"),
+        (results.EVALUATION_FILE, "step,acc\n0,1\n", "lacks the columns k, accuracy, entropy, n_starts"),
+    ],
+)
+def test_a_stored_file_that_verifies_but_is_not_what_the_report_reads_is_corrupt(tmp_path, name, text, message):
+    runs_root = tmp_path / "res" / "runs"
+    write_synthetic_runs(runs_root, "aa" * 32, {("random", "default"): (("left",), 1, 0.5, 0.0, None)})
+    (folder,) = results.run_folders(runs_root)
+    _rewrite_with_checksums(folder, name, text)
+    with pytest.raises(results.CorruptRun, match=f"run folder {folder}: {name} {message}"):
+        results.verify_folder(folder)
+
+
 def test_the_report_lists_every_corrupt_folder(tmp_path, capsys):
     runs_root = tmp_path / "res" / "runs"
     write_synthetic_runs(runs_root, "aa" * 32, {("random", "default"): (("left",), 3, 0.5, 0.0, None)})
