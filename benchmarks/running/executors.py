@@ -346,8 +346,6 @@ class RayExecutor:
             raise AorError("--executor ray needs Ray: pip install 'aorbench[ray]'") from None
         if address and workers is not None:
             raise AorError("--workers sets a local Ray instance's CPUs; a cluster's are its nodes' --num-cpus")
-        if address:
-            check_address(address)
         self.ray = ray
         self.workers = workers
         self.address = address
@@ -367,6 +365,7 @@ class RayExecutor:
                 "runtime_env": {"env_vars": {"OMP_NUM_THREADS": "1"}},
             }
             if self.address:
+                check_address(self.address)  # ray.init would wait for minutes on an address nobody answers
                 options["address"] = self.address
             elif self.workers:
                 options["num_cpus"] = self.workers
