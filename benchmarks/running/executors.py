@@ -287,6 +287,10 @@ def _exit_with_driver(driver_pid: int) -> None:
 
 
 # Executors -------------------------------------------------------------------------------------------
+WORKER_STOP_S = 5.0
+"""How long an interrupted grid waits for a terminated worker before it kills it."""
+
+
 class LocalExecutor:
     """A process pool of ``workers`` processes (in the driver process when ``workers == 1``)."""
 
@@ -328,6 +332,11 @@ class LocalExecutor:
             for process in processes:
                 with contextlib.suppress(OSError, ValueError, AttributeError):
                     process.terminate()
+            for process in processes:  # a worker deaf to SIGTERM (inside a native call) is killed
+                with contextlib.suppress(OSError, ValueError, AttributeError, AssertionError):
+                    process.join(timeout=WORKER_STOP_S)
+                    if process.is_alive():
+                        process.kill()
             raise
         pool.shutdown()
 
