@@ -20,11 +20,13 @@ Both yield results as runs finish, in any order; a run that raises is yielded as
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
 import multiprocessing
 import os
 import platform
 import random
+import socket
 import subprocess
 import threading
 import time
@@ -285,6 +287,10 @@ def _exit_with_driver(driver_pid: int) -> None:
 
 
 # Executors -------------------------------------------------------------------------------------------
+WORKER_STOP_S = 5.0
+"""How long an interrupted grid waits for a terminated worker before it kills it."""
+
+
 class LocalExecutor:
     """A process pool of ``workers`` processes (in the driver process when ``workers == 1``)."""
 
@@ -318,8 +324,19 @@ class LocalExecutor:
             for future in concurrent.futures.as_completed(futures):
                 yield future.result()
         except BaseException:
-            # Interrupted (Ctrl-C) or abandoned: drop the queued runs instead of finishing them.
+            # Interrupted (Ctrl-C, SIGTERM) or abandoned: drop the queued runs instead of finishing them,
+            # and stop the running ones (their results would be thrown away; the grid redoes them), so the
+            # driver exits, and releases the results folder's lock, at once.
+            processes = list((getattr(pool, "_processes", None) or {}).values())
             pool.shutdown(wait=False, cancel_futures=True)
+            for process in processes:
+                with contextlib.suppress(OSError, ValueError, AttributeError):
+                    process.terminate()
+            for process in processes:  # a worker deaf to SIGTERM (inside a native call) is killed
+                with contextlib.suppress(OSError, ValueError, AttributeError, AssertionError):
+                    process.join(timeout=WORKER_STOP_S)
+                    if process.is_alive():
+                        process.kill()
             raise
         pool.shutdown()
 
@@ -357,6 +374,7 @@ class RayExecutor:
                 "runtime_env": {"env_vars": {"OMP_NUM_THREADS": "1"}},
             }
             if self.address:
+                check_address(self.address)  # ray.init would wait for minutes on an address nobody answers
                 options["address"] = self.address
             elif self.workers:
                 options["num_cpus"] = self.workers
@@ -377,6 +395,31 @@ class RayExecutor:
         finally:
             if started_here:
                 ray.shutdown()
+
+
+ADDRESS_TIMEOUT_S = 10.0
+"""How long ``--address`` may take to accept a TCP connection before the grid gives up (``ray.init``
+itself would wait for minutes, holding the results folder's lock)."""
+
+
+def check_address(address: str, timeout_s: float = ADDRESS_TIMEOUT_S) -> None:
+    """Refuse (one line) a Ray ``--address`` that is malformed or where nothing accepts a TCP
+    connection within ``timeout_s``. ``auto`` (Ray's own lookup of a local cluster) is left to Ray."""
+    if address == "auto":
+        return
+    where = address.removeprefix("ray://")
+    host, sep, port_text = where.rpartition(":")
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise AorError(f"--address {address!r} must be HOST:PORT (the head's, from ray start --head --port=PORT)")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port_text)), timeout=timeout_s):
+            pass
+    except OSError as error:
+        reason = "timed out" if isinstance(error, TimeoutError) else (error.strerror or str(error))
+        raise AorError(
+            f"--address {address}: no Ray head answers there within {timeout_s:g} s ({reason}); "
+            "start one with ray start --head --port=PORT"
+        ) from None
 
 
 def make_executor(name: str, workers: int | None, address: str | None) -> LocalExecutor | RayExecutor:
