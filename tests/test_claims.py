@@ -220,36 +220,71 @@ def test_every_claimed_configuration_of_an_available_method_is_a_known_variant()
 
 
 # Holm, power, P(improvement) ------------------------------------------------------------------------
-def test_a_claims_comparisons_are_one_holm_family():
-    """td3-fig5-purposeful has six comparisons: one that would hold alone (p just under 0.05) is
-    inconclusive in the family, and says what its seeds could detect."""
-    borderline = [0.700, 0.740, 0.720]
-    runs = runs_table(
+def _purposeful(dql: list[float]) -> pd.DataFrame:
+    return runs_table(
         {
-            ("dql", resolve_variant("dql", None)): borderline,
+            ("dql", resolve_variant("dql", None)): dql,
             ETRPO: [0.55, 0.75, 0.65],
             ("td3_vtm", "ours"): [0.60, 0.70, 0.75],
             ("random", "default"): [0.665, 0.675, 0.67],
             ("sequential", "default"): [0.60, 0.70, 0.65],
         }
     )
-    result = evaluate("td3-fig5-purposeful", runs)
+
+
+BORDERLINE = [0.700, 0.740, 0.720]
+"""DQL's seeds 0.05 above random's, with p just under 0.05 alone."""
+
+
+def test_holds_is_an_intersection_union_test():
+    """td3-fig5-purposeful has six comparisons, all of which must hold: one that holds alone (p just
+    under 0.05) holds inside the family too (no adjustment for "holds"), though its Holm-adjusted p
+    is above 0.05; the claim is inconclusive because the others are."""
+    result = evaluate("td3-fig5-purposeful", _purposeful(BORDERLINE))
     dql_random = next(r for r in result.comparisons if r.primary and r.comparison.label == "DQL > random")
     assert dql_random.family == 6
     assert dql_random.p_value < 0.05 <= dql_random.adjusted_p
-    assert dql_random.verdict is Verdict.INCONCLUSIVE
-    assert dql_random.estimate.ci_low > 0  # its own 95% CI excludes 0: the family decides
-    assert dql_random.detectable > dql_random.estimate.value
-    assert dql_random.seeds_needed > 3
+    assert dql_random.estimate.ci_low > 0
+    assert dql_random.verdict is Verdict.HOLDS
     assert dql_random.probability == pytest.approx(1.0)
+    assert result.verdict is Verdict.INCONCLUSIVE  # e.g. E-TRPO > random is not shown
+
+
+def test_fails_is_holm_adjusted_across_the_claim():
+    """The mirror image: DQL 0.05 *below* random with the same spread fails alone, but in the
+    six-comparison family its Holm-adjusted p is above 0.05: inconclusive, and so is the claim."""
+    mirrored = [round(2 * 0.67 - level, 3) for level in BORDERLINE]
+    runs = _purposeful(mirrored)
+    result = evaluate("td3-fig5-purposeful", runs)
+    dql_random = next(r for r in result.comparisons if r.primary and r.comparison.label == "DQL > random")
+    assert dql_random.estimate.ci_high < 0 and dql_random.p_value < 0.05 <= dql_random.adjusted_p
+    assert dql_random.verdict is Verdict.INCONCLUSIVE
     assert result.verdict is Verdict.INCONCLUSIVE
     alone = evaluate_claims(
         ResultTables.from_long(runs, no_curves()),
         [dataclasses.replace(claim("td3-fig5-purposeful"), comparisons=(dql_random.comparison,))],
     )[0]
-    assert alone.verdict is Verdict.HOLDS  # a family of one: its own 95% CI decides
-    decided = evaluate("td3-fig5-ours", runs_table({("td3_vtm", "ours"): SEEDS_HIGH, ETRPO: SEEDS_LOW}))
-    assert all(np.isnan(r.detectable) and r.seeds_needed is None for r in decided.comparisons)
+    assert alone.verdict is Verdict.FAILS  # a family of one: its own 95% CI decides
+
+
+def test_power_is_sized_prospectively_from_the_pooled_std():
+    """Every judged comparison carries its design's MDE and the seeds for the declared effects 0.03
+    and 0.05, from the pooled std of the claim's configurations: the same whatever the observed effect."""
+    from benchmarks.reporting import stats
+    from benchmarks.reporting.claims import DECLARED_EFFECTS
+
+    ours, low = [0.70, 0.74, 0.72], [0.60, 0.61, 0.65]
+    result = evaluate("td3-fig5-ours", runs_table({("td3_vtm", "ours"): ours, ETRPO: low}))
+    primary = next(r for r in result.comparisons if r.primary)
+    pooled = np.sqrt((np.var(ours, ddof=1) + np.var(low, ddof=1)) / 2)  # 2 + 2 degrees of freedom
+    assert primary.pooled_std == pytest.approx(pooled)
+    assert primary.detectable == pytest.approx(stats.minimum_detectable_effect([pooled] * 2, [3, 3], [1, -1]))
+    expected = tuple((d, stats.seeds_to_detect(d, [pooled] * 2, [1, -1])) for d in DECLARED_EFFECTS)
+    assert primary.seeds_needed == expected and all(n > 3 for _, n in expected)
+    shifted = evaluate("td3-fig5-ours", runs_table({("td3_vtm", "ours"): [v - 0.1 for v in ours], ETRPO: low}))
+    again = next(r for r in shifted.comparisons if r.primary)
+    assert again.estimate.value < primary.estimate.value
+    assert (again.detectable, again.seeds_needed) == (primary.detectable, primary.seeds_needed)
 
 
 def test_one_seed_sizes_no_experiment():
@@ -273,14 +308,28 @@ def test_probability_of_improvement_beside_each_effect():
 
 
 def test_non_inferiority_inside_the_margin_holds_even_below_zero():
-    """E-TRPO 0.5 points under DQL on every seed, very consistently: inside the 1-point margin."""
+    """E-TRPO 0.5 points under DQL on every seed, very consistently: inside the declared 0.03 margin."""
+    from benchmarks.reporting.claims import NON_INFERIORITY_MARGIN, NON_INFERIORITY_WHY
+
     etrpo = [0.700, 0.701, 0.699, 0.700, 0.700]
     dql = [0.705, 0.706, 0.704, 0.705, 0.705]
     runs = runs_table({ETRPO: etrpo, ("dql", resolve_variant("dql", None)): dql})
     result = evaluate("etrpo-fig3-best", runs)
     first = next(r for r in result.comparisons if r.primary)
-    assert first.estimate.ci_high < 0 and first.estimate.ci_low > -0.01
+    assert first.estimate.ci_high < 0 and first.estimate.ci_low > -NON_INFERIORITY_MARGIN
     assert first.verdict is Verdict.HOLDS
+    assert first.comparison.margin == 0.03 and first.comparison.margin_why == NON_INFERIORITY_WHY
+    assert "0.033" in NON_INFERIORITY_WHY
+
+
+def test_non_inferiority_beyond_the_margin_fails():
+    """E-TRPO 5 points under every other planner, consistently: below -0.03 on each comparison."""
+    others = [0.750, 0.751, 0.749]
+    configs = {key: others for key in (("dql", resolve_variant("dql", None)), ("reps", "reps"), ("td3_vtm", "ddpg"))}
+    configs |= {("random", "default"): others, ("sequential", "default"): others, ETRPO: [0.700, 0.701, 0.699]}
+    result = evaluate("etrpo-fig3-best", runs_table(configs))
+    assert all(r.verdict is Verdict.FAILS for r in result.comparisons if r.primary)
+    assert result.verdict is Verdict.FAILS
 
 
 # Consistency -------------------------------------------------------------------------------------------
@@ -366,6 +415,26 @@ def test_a_mechanism_that_did_not_show_at_a_small_budget_reads_budget_too_small(
     runs, curves = schedule_runs(sigma_reaches_the_stage=True)
     (reached,) = evaluate_claims(ResultTables.from_long(runs, curves), [claim("ppo-fig3-shrink")], budgets=small)
     assert reached.verdict is Verdict.FAILS
+
+
+def test_budget_too_small_questions_a_hold_too():
+    """c = 0's sigma-bar shrinks (the comparison holds) but adaptive c never reached its stage: at
+    1.4% of the budget the claim reads budget too small, the hold kept beside it; at the paper's
+    budget, or once the mechanism showed, the hold stands."""
+    runs, curves = schedule_runs(sigma_reaches_the_stage=False)
+    shrinking = [[0.7, 0.6, 0.5, 0.45, 0.4, 0.4], [0.7, 0.61, 0.52, 0.45, 0.41, 0.4], [0.7, 0.59, 0.5, 0.46, 0.4, 0.4]]
+    curves = pd.concat(
+        [curves[curves["variant"] != "BL+SSDN"], curves_table("ppo_de", "BL+SSDN", {"sigma_bar": shrinking})]
+    )
+    small = {("ppo_de", "BL+SSDN"): 60 / 4200, ("ppo_de", "full"): 60 / 4200}
+    (result,) = evaluate_claims(ResultTables.from_long(runs, curves), [claim("ppo-fig3-shrink")], budgets=small)
+    assert result.comparisons[0].verdict is Verdict.HOLDS
+    assert result.verdict is Verdict.BUDGET_TOO_SMALL and result.comparisons_verdict is Verdict.HOLDS
+    assert "the comparisons alone read holds" in result.note
+    (paper,) = evaluate_claims(
+        ResultTables.from_long(runs, curves), [claim("ppo-fig3-shrink")], budgets=dict.fromkeys(small, 1.0)
+    )
+    assert paper.verdict is Verdict.HOLDS and paper.comparisons_verdict is None
 
 
 def test_claims_resting_on_a_failed_run_read_failed_run():

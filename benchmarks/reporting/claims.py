@@ -5,22 +5,33 @@ A :class:`Claim` is a sentence of one paper (with the figure it rests on) and th
 that test it. A :class:`Comparison` is a contrast of configuration means of one per-run
 :class:`Statistic` (e.g. TD3-VTM's mean accuracy over k = 1..T minus TRPO's) with a
 :class:`~benchmarks.reporting.stats.Direction`; :func:`evaluate_claims` gives, per claim and arm, each
-comparison's estimate, its Welch t-interval, its Holm-adjusted p within the claim, P(improvement)
-over seeds and a verdict by :data:`~benchmarks.reporting.stats.VERDICT_RULES`; an inconclusive comparison
-also gets the minimum detectable effect and the seeds that would detect its observed effect.
+comparison's estimate, its Welch t-interval, its own p and its Holm-adjusted "fails" p within the
+claim, P(improvement) over seeds (with a stratified-bootstrap interval from 3 seeds per
+configuration) and a verdict by :data:`~benchmarks.reporting.stats.VERDICT_RULES` and
+:data:`~benchmarks.reporting.stats.CLAIM_RULE` (holds: intersection-union, no adjustment; fails: Holm).
+Every judged comparison also gets, prospectively, the minimum detectable effect of its design and the
+seeds per configuration that would detect each declared effect size of its statistic
+(:attr:`Statistic.declared_effects`; 0.03 and 0.05 for accuracy), both from the pooled seed-to-seed
+std of the claim's configurations, never from the observed effect.
 Accuracy claims are tested on two statistics: the mean accuracy over k = 1..T, which decides the
 verdict (the primary statistic), and the accuracy at k = T, shown beside it; T is the claim's own
 horizon where its paper states one (E-TRPO: T = 10), else the last k every compared run evaluated.
 A claim is evaluated on every arm the results hold; a comparison whose runs are missing is "not
 run" and names them, one whose runs failed is "failed run". Every claim carries the fraction of
 its paper's training budget its runs had (:func:`budget_fractions`), and a claim with a
-:class:`Mechanism` that did not show at a budget under the paper's reads "budget too small".
+:class:`Mechanism` that did not show at a budget under the paper's reads "budget too small",
+whatever its comparisons gave (holds as well as fails or inconclusive: runs in which the mechanism
+never engaged cannot confirm the paper's claim any more than refute it).
+
+Margins are declared per comparison (:attr:`Comparison.margin`, with :attr:`Comparison.margin_why`
+saying where the number comes from), never computed from the data being judged.
 """
 
 from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -36,8 +47,30 @@ from benchmarks.reporting.stats import Direction, Estimate, Verdict, combine, co
 from benchmarks.results import ResultTables
 from benchmarks.studies import STUDIES
 
-NON_INFERIORITY_MARGIN = 0.01
-"""How much lower accuracy (absolute) "A >= B" tolerates: one percentage point."""
+ACCURACY_SEED_STD = 0.033
+"""The seed-to-seed standard deviation of the mean accuracy over k = 1..T of one learned planner,
+pooled over stored runs: sqrt(sum (n - 1) s^2 / sum (n - 1)) = 0.0326 over the 38 learned
+configurations (trained methods, every setting but the evaluation-only ``@first-frame``) with at
+least two seeds in the synth paper-profile grid (``results-paper/all_runs.parquet``: E-TRPO@history
+5 seeds, PPO-DE full and full@history 3 each) and the synth quick-profile why-studies grid
+(``results-why/all_runs.parquet``: 35 configurations of DQL, E-TRPO, PPO-DE and TD3-VTM, 3 seeds
+each), 78 degrees of freedom; with the ``@first-frame`` settings (one fixed first view) it is 0.044,
+the paper-profile configurations alone give 0.035. Measured once (2026-12-21) and declared here:
+the report never estimates a margin or a planning std from the runs it judges."""
+NON_INFERIORITY_MARGIN = 0.03
+"""How much lower mean accuracy (absolute) "A >= B" tolerates: 0.03, about one seed-to-seed std
+(:data:`ACCURACY_SEED_STD` = 0.033, rounded down to the smaller declared effect size). A margin
+of a third of that std (the 0.01 used before) made non-inferiority unreachable at any budget the
+suite can train (about 200 seeds per configuration to show A >= B at A = B); at 0.03 and A = B,
+10 seeds show it about 60% of the time (:mod:`benchmarks.reporting.calibration`)."""
+NON_INFERIORITY_WHY = (
+    f"{NON_INFERIORITY_MARGIN:g} accuracy: about one seed-to-seed std of the mean accuracy over k = 1..T "
+    f"({ACCURACY_SEED_STD:g}, pooled over the stored synth paper and why-studies runs of the learned planners)"
+)
+"""The justification every accuracy non-inferiority comparison carries into the claims table."""
+DECLARED_EFFECTS = (0.03, 0.05)
+"""The accuracy differences the suite declares worth detecting (absolute mean accuracy over
+k = 1..T): the seeds needed are sized for these, prospectively, never for an observed effect."""
 EXPLOSION_FACTOR = 10.0
 """sigma-bar "explodes" if it ends above this multiple of its first logged value."""
 INSIDE_BOUNDS_FRACTION = 0.8
@@ -81,6 +114,9 @@ class Statistic(abc.ABC):
 
     uses_horizon: bool = False
     """Whether the statistic depends on T, the last k of the runs compared."""
+    declared_effects: tuple[float, ...] = ()
+    """Effect sizes (distance from a comparison's boundary, on the statistic's scale) the report sizes
+    seeds for, prospectively; empty: none declared (only the design's MDE is shown)."""
 
     @abc.abstractmethod
     def describe(self) -> str:
@@ -102,6 +138,7 @@ class Accuracy(Statistic):
     first_k: int | None = 1
     last_k: int | None = None
     uses_horizon = True
+    declared_effects = DECLARED_EFFECTS
 
     def describe(self) -> str:
         first = "T" if self.first_k is None else str(self.first_k)
@@ -226,8 +263,12 @@ class Mechanism:
     ``group`` logged ``metric`` at or above the curve column ``bound`` at least once.
 
     A claim whose mechanism did not show, in runs trained on less than the paper's budget, reads
-    "budget too small" instead of "fails" or "inconclusive": the runs could not have shown what the
-    paper measures. At the paper's budget the verdict stands, whatever the mechanism did.
+    "budget too small" whatever its comparisons give, "holds" included (the comparisons' own
+    reading is kept beside it, :attr:`ClaimResult.comparisons_verdict`): runs in which the mechanism
+    never engaged could not have shown what the paper measures, so they can neither confirm nor
+    refute it; a hold there says that something other than the paper's mechanism made the difference.
+    At the paper's budget the verdict stands, whatever the mechanism did (the paper's own budget is
+    then the test).
     """
 
     group: Group
@@ -258,7 +299,10 @@ class Comparison:
     direction: Direction
     reference: float = 0.0
     margin: float = 0.0
-    """Tolerance of :attr:`Direction.AT_LEAST`."""
+    """Tolerance of :attr:`Direction.AT_LEAST` and :attr:`Direction.EQUIVALENT`, declared with the
+    claim (never computed from the runs judged)."""
+    margin_why: str = ""
+    """Where the margin's number comes from (shown beside the comparison); empty without a margin."""
 
     @property
     def groups(self) -> tuple[Group, ...]:
@@ -270,9 +314,28 @@ def greater(a: Group, b: Group) -> Comparison:
     return Comparison(f"{a.label} > {b.label}", ((a, 1.0), (b, -1.0)), Direction.GREATER)
 
 
-def at_least(a: Group, b: Group, margin: float = NON_INFERIORITY_MARGIN) -> Comparison:
-    """A >= B, within ``margin``."""
-    return Comparison(f"{a.label} >= {b.label}", ((a, 1.0), (b, -1.0)), Direction.AT_LEAST, margin=margin)
+def at_least(a: Group, b: Group, margin: float = NON_INFERIORITY_MARGIN, why: str | None = None) -> Comparison:
+    """A >= B, within ``margin`` (non-inferiority); ``why``: the margin's justification (default: the
+    accuracy margin's, :data:`NON_INFERIORITY_WHY`, when ``margin`` is that one)."""
+    if why is None:
+        why = NON_INFERIORITY_WHY if margin == NON_INFERIORITY_MARGIN else ""
+    return Comparison(
+        f"{a.label} >= {b.label}", ((a, 1.0), (b, -1.0)), Direction.AT_LEAST, margin=margin, margin_why=why
+    )
+
+
+def equivalent(a: Group, b: Group, margin: float, why: str) -> Comparison:
+    """A = B within +-``margin`` (TOST at 90%: :func:`~benchmarks.reporting.stats.equivalence_decisions`);
+    ``why``: where the margin comes from."""
+    if not margin > 0:
+        raise ValueError(f"an equivalence margin must be positive, got {margin}")
+    return Comparison(
+        f"{a.label} = {b.label} (within {margin:g})",
+        ((a, 1.0), (b, -1.0)),
+        Direction.EQUIVALENT,
+        margin=margin,
+        margin_why=why,
+    )
 
 
 def gap_grows(a_small: Group, b_small: Group, a_large: Group, b_large: Group) -> Comparison:
@@ -536,20 +599,33 @@ class ComparisonResult:
     stds: tuple[float, ...] = ()
     """Standard deviation of the statistic over seeds, per group (empty if not run)."""
     p_value: float = math.nan
-    """Two-sided p of Welch's test at the comparison's boundary (0, or -margin for A >= B)."""
+    """The p of the test whose rejection reads "holds", unadjusted (intersection-union): the two-sided
+    Welch p at the boundary (0, or -margin for A >= B); TOST's p for an equivalence."""
     adjusted_p: float = math.nan
-    """``p_value`` adjusted by Holm's method over the claim's comparisons of this statistic."""
+    """The "fails" p adjusted by Holm's method over the claim's deciding comparisons (or, for a
+    statistic shown beside them, over that statistic's comparisons)."""
     family: int = 1
     """Number of comparisons in that family (m of Holm's method)."""
     probability: float = math.nan
     """P(improvement): the probability that one seed of each configuration shows the claimed order."""
+    probability_ci: tuple[float, float] = (math.nan, math.nan)
+    """Stratified-bootstrap 95% interval of ``probability`` (NaN below 3 seeds per configuration)."""
+    pooled_std: float = math.nan
+    """Pooled seed-to-seed std of the statistic over the claim's configurations on this arm (the
+    nuisance parameter of the prospective power below; NaN below two seeds)."""
     detectable: float = math.nan
-    """Inconclusive only: the smallest distance from the boundary that these seeds detect with 80%
-    power at the family's Bonferroni level alpha / m."""
-    seeds_needed: int | None = None
-    """Inconclusive only: seeds per configuration that would detect the observed effect with 80%
-    power at alpha / m (None: the observed effect is at the boundary, or it needs more than
-    :data:`~benchmarks.reporting.stats.MAX_SEEDS`)."""
+    """The design's minimum detectable effect: the smallest distance from the boundary that these
+    seeds detect with 80% power at the unadjusted 0.05 of "holds", every configuration having
+    ``pooled_std`` (NaN for an equivalence or below two seeds)."""
+    seeds_needed: tuple[tuple[float, int | None], ...] = ()
+    """(declared effect, seeds per configuration that detect it with 80% power at 0.05, from
+    ``pooled_std``; None beyond :data:`~benchmarks.reporting.stats.MAX_SEEDS`) per declared effect
+    of the statistic (:attr:`Statistic.declared_effects`): sized prospectively, not from the observed effect."""
+
+    @property
+    def one_seed(self) -> bool:
+        """Whether a configuration has a single seed: its numbers are descriptive, never a verdict."""
+        return bool(self.seeds) and min(self.seeds) < 2
 
 
 @dataclass(frozen=True)
@@ -563,6 +639,9 @@ class ClaimResult:
     budget_fraction: float | None = None
     """The smallest fraction of its paper's training budget any trained configuration of the claim
     had (:func:`budget_fractions`); None if no trained configuration's budget is known."""
+    comparisons_verdict: Verdict | None = None
+    """What the comparisons alone give (:func:`~benchmarks.reporting.stats.combine`) where the claim's
+    verdict is "budget too small"; None otherwise (then it is ``verdict``)."""
     note: str = ""
     """Why the verdict is "budget too small" or "failed run", and what a claim left out (empty otherwise)."""
 
@@ -649,7 +728,8 @@ def judge_samples(
     the boundary, P(improvement) and the unadjusted verdict. Pure: arrays in, result out."""
     weights = [weight for _, weight in comparison.terms]
     estimate = contrast(samples, weights, comparison.reference)
-    p = stats.p_value(estimate, stats.boundary(comparison.direction, comparison.margin))
+    p, _ = stats.decision_p_values(comparison.direction, estimate.value, estimate.se, estimate.df, comparison.margin)
+    direction = None if comparison.direction is Direction.EQUIVALENT else comparison.direction
     return ComparisonResult(
         comparison=comparison,
         statistic=statistic,
@@ -661,34 +741,77 @@ def judge_samples(
         verdict=Verdict.FAILED_RUN if failures else stats.verdict(comparison.direction, estimate, comparison.margin),
         missing=failures,
         stds=tuple(float(np.std(values, ddof=1)) if len(values) > 1 else math.nan for values in samples),
-        p_value=p,
-        probability=stats.probability_of_improvement(samples, weights, comparison.reference, comparison.direction),
+        p_value=float(p),
+        probability=stats.probability_of_improvement(samples, weights, comparison.reference, direction),
+        probability_ci=stats.probability_of_improvement_ci(samples, weights, comparison.reference, direction),
     )
 
 
-def _judge_family(results: Sequence[ComparisonResult]) -> list[ComparisonResult]:
-    """Holm's adjustment over one claim's comparisons of one statistic, the verdicts it gives, and
-    for each inconclusive comparison the minimum detectable effect and the seeds needed."""
+@functools.lru_cache(maxsize=4096)
+def _design_power(
+    direction: Direction, pooled: float, counts: tuple[int, ...], weights: tuple[float, ...], effects: tuple[float, ...]
+) -> tuple[float, tuple[tuple[float, int | None], ...]]:
+    """(MDE, seeds per declared effect) of one design, every configuration with std ``pooled``."""
+    if not math.isfinite(pooled) or min(counts) < 2:
+        return math.nan, ()
+    stds = [pooled] * len(counts)
+    mde = math.nan
+    if direction is not Direction.EQUIVALENT:
+        mde = stats.minimum_detectable_effect(stds, list(counts), list(weights), stats.ALPHA)
+    return mde, tuple((effect, stats.seeds_to_detect(effect, stds, list(weights), stats.ALPHA)) for effect in effects)
+
+
+def _pooled_std(results: Sequence[ComparisonResult]) -> float:
+    """Pooled std over the distinct configurations of ``results`` (each counted once)."""
+    seen: dict[str, tuple[int, float]] = {}
+    for result in results:
+        for (group, _), n, sd in zip(result.comparison.terms, result.seeds, result.stds, strict=False):
+            if n > 1 and math.isfinite(sd):
+                seen[group.name] = (n, sd)
+    dof = sum(n - 1 for n, _ in seen.values())
+    return math.sqrt(sum((n - 1) * sd**2 for n, sd in seen.values()) / dof) if dof else math.nan
+
+
+def _judge_family(
+    results: Sequence[ComparisonResult], effects: Sequence[tuple[float, ...]] = ()
+) -> list[ComparisonResult]:
+    """One claim's family of comparisons judged together by
+    :func:`~benchmarks.reporting.stats.family_decisions` (holds: each at its own 0.05; fails: Holm
+    over the family), with each judged comparison's prospective MDE and seeds per declared effect
+    (``effects``, one tuple per result; from the pooled std of the family's configurations)."""
     m = len(results)
-    adjusted = stats.holm(np.array([result.p_value for result in results])) if m else np.array([])
+    if not m:
+        return []
+    effects = list(effects) or [()] * m
+    estimates = [result.estimate for result in results]
+    value = np.array([e.value if e else math.nan for e in estimates])
+    se = np.array([e.se if e else math.nan for e in estimates])
+    df = np.array([e.df if e else math.nan for e in estimates])
+    codes, adjusted, _ = stats.family_decisions(
+        [r.comparison.direction for r in results], value, se, df, [r.comparison.margin for r in results]
+    )
+    pooled = _pooled_std(results)
     judged = []
-    for result, p in zip(results, adjusted, strict=True):
+    for result, code, p, declared in zip(results, codes, adjusted, effects, strict=True):
         if result.estimate is None:
             judged.append(dataclasses.replace(result, family=m))
             continue
         comparison = result.comparison
-        decided = stats.verdict(comparison.direction, result.estimate, comparison.margin, float(p))
+        decided = {1: Verdict.HOLDS, -1: Verdict.FAILS, 0: Verdict.INCONCLUSIVE}[int(code)]
         verdict = Verdict.FAILED_RUN if result.verdict is Verdict.FAILED_RUN else decided
-        extra: dict = {}
-        if decided is Verdict.INCONCLUSIVE:
-            weights = [weight for _, weight in comparison.terms]
-            alpha = stats.ALPHA / m
-            distance = result.estimate.value - stats.boundary(comparison.direction, comparison.margin)
-            extra = {
-                "detectable": stats.minimum_detectable_effect(result.stds, result.seeds, weights, alpha),
-                "seeds_needed": stats.seeds_to_detect(distance, result.stds, weights, alpha),
-            }
-        judged.append(dataclasses.replace(result, adjusted_p=float(p), family=m, verdict=verdict, **extra))
+        weights = tuple(weight for _, weight in comparison.terms)
+        mde, needed = _design_power(comparison.direction, pooled, result.seeds, weights, tuple(declared))
+        judged.append(
+            dataclasses.replace(
+                result,
+                adjusted_p=float(p),
+                family=m,
+                verdict=verdict,
+                pooled_std=pooled,
+                detectable=mde,
+                seeds_needed=needed,
+            )
+        )
     return judged
 
 
@@ -726,36 +849,48 @@ def evaluate_claims(
             ),
         )
         fraction = _budget_fraction(claim, budgets)
+        n = len(claim.comparisons)
         for arm in tables.arms if arms is None else arms:
-            by_statistic = [
-                _judge_family(
-                    [
-                        _evaluate_comparison(
-                            tables, comparison, statistic, index < claim.deciding, arm, claim.horizon, failed
-                        )
-                        for comparison in claim.comparisons
-                    ]
-                )
+            raw = [
+                [
+                    _evaluate_comparison(
+                        tables, comparison, statistic, index < claim.deciding, arm, claim.horizon, failed
+                    )
+                    for comparison in claim.comparisons
+                ]
                 for index, statistic in enumerate(claim.statistics)
             ]
-            comparisons = tuple(family[i] for i in range(len(claim.comparisons)) for family in by_statistic)
-            deciding = [result for family in by_statistic[: claim.deciding] for result in family]
+            effects = [statistic.declared_effects for statistic in claim.statistics]
+            # The deciding statistics' comparisons are one family (Holm for "fails" over all of them);
+            # a statistic shown beside them is its own family.
+            deciding = _judge_family(
+                [r for family in raw[: claim.deciding] for r in family],
+                [effects[i] for i in range(claim.deciding) for _ in range(n)],
+            )
+            by_statistic = [deciding[i * n : (i + 1) * n] for i in range(claim.deciding)]
+            by_statistic += [
+                _judge_family(raw[i], [effects[i]] * n) for i in range(claim.deciding, len(claim.statistics))
+            ]
+            comparisons = tuple(family[i] for i in range(n) for family in by_statistic)
             verdict = combine([result.verdict for result in deciding])
-            note = ""
+            note, alone = "", None
             if verdict is Verdict.FAILED_RUN:
                 note = "; ".join(
                     dict.fromkeys(m for r in deciding if r.verdict is Verdict.FAILED_RUN for m in r.missing)
                 )
             elif (
-                verdict in (Verdict.FAILS, Verdict.INCONCLUSIVE)
+                verdict in (Verdict.HOLDS, Verdict.FAILS, Verdict.INCONCLUSIVE)
                 and claim.mechanism is not None
                 and fraction is not None
                 and fraction < 1.0
                 and claim.mechanism.shows(tables, arm) is False
             ):
-                verdict = Verdict.BUDGET_TOO_SMALL
-                note = f"{claim.mechanism.rule}; in no seed did it, at {budget_percent(fraction)} of the paper's budget"
-            results.append(ClaimResult(claim, arm, verdict, comparisons, fraction, note))
+                verdict, alone = Verdict.BUDGET_TOO_SMALL, verdict
+                note = (
+                    f"{claim.mechanism.rule}; in no seed did it, at {budget_percent(fraction)} of the paper's budget "
+                    f"(the comparisons alone read {alone}: without the mechanism they test something else)"
+                )
+            results.append(ClaimResult(claim, arm, verdict, comparisons, fraction, alone, note))
     return results
 
 

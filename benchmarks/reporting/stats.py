@@ -27,8 +27,10 @@ assuming equal variances (configurations of one method can differ a lot in sprea
 ablation with one diverged seed). Agarwal et al. (2021, "Deep reinforcement learning at the edge
 of the statistical precipice", rliable) make the same point about few-run point estimates, and
 contribute the probability of improvement P(A > B) reported beside each effect
-(:func:`probability_of_improvement`); their stratified bootstrap is for aggregates over many tasks,
-which one data set's claims are not. Welch's test is exact for one configuration against a
+(:func:`probability_of_improvement`) with its stratified-bootstrap interval
+(:func:`probability_of_improvement_ci`: each configuration's seeds resampled on their own, as
+rliable resamples runs within each task), shown only where every configuration has at least
+:data:`MIN_SEEDS_FOR_INTERVAL` seeds. Welch's test is exact for one configuration against a
 threshold (it is then Student's one-sample t) and slightly conservative for two configurations with
 equal variances and very few seeds (exact size 3.5% at 3 seeds per configuration, 4.4% at 5,
 4.85% at 10), and near nominal when the variances differ (simulated 5.7%, 5.6% and 5.0% with
@@ -37,18 +39,37 @@ equal variances but reached 8% at 3 seeds with variances 16x apart. A permutatio
 configuration it has 20 distinct relabellings, so its smallest two-sided p is 0.1 and it could
 never be decisive at 5%.
 
-**Verdicts** (:data:`VERDICT_RULES`). Each comparison tests its boundary (0, the threshold, or
--margin for non-inferiority) with a two-sided Welch test; the sign of the effect says whether a
-decisive result is "holds" or "fails". A claim is a family of comparisons, so the p-values of one
-claim's comparisons are adjusted by Holm's step-down method (:func:`holm`), which keeps the
-probability of any wrong decisive comparison in the family at or below 5% (Holm 1979). With one
-comparison the rule is exactly "the 95% CI excludes the boundary". For a comparison left
-inconclusive the report gives the smallest effect the seeds at hand would detect with 80% power
-(:func:`minimum_detectable_effect`) and the seeds per configuration that would detect the
-observed effect (:func:`seeds_to_detect`), so "inconclusive" reads as "no effect" or as "too few
-seeds". Power is computed from the noncentral t distribution with the observed standard
-deviations taken as the true ones, at the Bonferroni level alpha / m of a family of m comparisons
-(the first step of Holm's method: detectable whatever the other comparisons do).
+**Verdicts** (:data:`VERDICT_RULES`, :data:`CLAIM_RULE`). Each directional comparison tests its
+boundary (0, the threshold, or -margin for non-inferiority) with a two-sided Welch test; the sign
+of the effect says whether a decisive result is "holds" or "fails". An equivalence comparison
+(:attr:`Direction.EQUIVALENT`) is Schuirmann's TOST at 90% (:func:`equivalence_decisions`). Every
+claim of the report says that *all* its comparisons hold, so its two readings answer two different
+null hypotheses and take two different rules (:func:`family_decisions`):
+
+- "holds" (every comparison holds) is an intersection-union test (Berger 1982): its null is that
+  at least one comparison's effect is on the wrong side of its boundary, and the claim can only
+  read "holds" if that comparison, too, is decisive at its own unadjusted level 0.05, which happens
+  at most 5% of the time whatever the others do. No multiplicity adjustment is needed (and Holm
+  here would only cost power: it asks the weakest comparison for p < 0.05 / m instead of 0.05).
+- "fails" (some comparison fails) is a union-intersection statement: any one of m comparisons may
+  make it, so the comparisons' p-values are adjusted by Holm's step-down method (:func:`holm`)
+  and a comparison fails only with a Holm-adjusted p below 0.05; the probability that a claim
+  whose comparisons all truly go its way (or sit at their boundary) reads "fails" is then at most
+  5% (Holm 1979).
+
+With one comparison both rules are exactly "the 95% CI excludes the boundary". ``tests/test_calibration.py``
+simulates every rule through these functions (:mod:`benchmarks.reporting.calibration` prints the table).
+
+**Power is prospective.** The report never sizes seeds from an observed effect (power computed
+from the effect one is trying to judge says nothing the p-value did not): the minimum detectable
+effect (:func:`minimum_detectable_effect`) and the seeds needed (:func:`seeds_to_detect`) are
+computed from the pooled seed-to-seed standard deviation of the configurations compared
+(:func:`pooled_std`, a nuisance parameter, not the effect) and from *declared* effect sizes (for
+accuracy statistics 0.03 and 0.05, the claims module's ``DECLARED_EFFECTS``), at the level of the
+rule that would read "holds" (0.05: the intersection-union test needs no adjustment). They
+describe what the design can see; an inconclusive comparison is never evidence of no effect (only
+an equivalence test, :attr:`Direction.EQUIVALENT`, can show "no effect larger than the margin").
+Power is computed by simulating Welch's test (:func:`welch_power`), whose df are estimated.
 
 A configuration with fewer than two seeds has no standard deviation: its comparisons have no
 interval (NaN) and are inconclusive.
@@ -245,10 +266,13 @@ class Direction(enum.StrEnum):
     """The effect is negative (A < B)."""
     AT_LEAST = "at_least"
     """A is not worse than B (A >= B): the effect is not negative beyond the margin."""
+    EQUIVALENT = "equivalent"
+    """A and B are equivalent: |effect| < margin, by TOST at 90% (:func:`equivalence_decisions`)."""
 
 
 def boundary(direction: Direction, margin: float = 0.0) -> float:
-    """The effect a comparison tests against: -margin for non-inferiority, else 0."""
+    """The effect a directional comparison tests against: -margin for non-inferiority, else 0
+    (an equivalence comparison tests both -margin and +margin: :func:`decision_p_values`)."""
     return -margin if direction is Direction.AT_LEAST else 0.0
 
 
@@ -265,48 +289,157 @@ class Verdict(enum.StrEnum):
 
 VERDICT_RULES: dict[Direction, str] = {
     Direction.GREATER: (
-        "A > B holds if Welch's test rejects effect = 0 (Holm-adjusted p < 0.05) with a positive effect, fails if "
-        "it rejects with a negative effect, and is inconclusive otherwise; alone in its claim: holds if the 95% CI "
-        "lies above 0, fails if it lies below 0"
+        "A > B holds if Welch's two-sided test rejects effect = 0 at its own level (p < 0.05, no adjustment) with a "
+        "positive effect, fails if it rejects with a negative effect and its Holm-adjusted p (over the claim's "
+        "comparisons) is below 0.05, and is inconclusive otherwise; alone in its claim: holds if the 95% CI lies "
+        "above 0, fails if it lies below 0"
     ),
     Direction.LESS: (
-        "A < B holds if Welch's test rejects effect = 0 (Holm-adjusted p < 0.05) with a negative effect, fails if "
-        "it rejects with a positive effect, and is inconclusive otherwise"
+        "A < B holds if Welch's two-sided test rejects effect = 0 (p < 0.05, no adjustment) with a negative effect, "
+        "fails if it rejects with a positive effect and its Holm-adjusted p is below 0.05, and is inconclusive "
+        "otherwise"
     ),
     Direction.AT_LEAST: (
-        "A >= B (non-inferiority within the margin) holds if Welch's test rejects effect = -margin "
-        "(Holm-adjusted p < 0.05) with the effect above -margin, fails if it rejects with the effect below "
-        "-margin, and is inconclusive otherwise; alone in its claim: holds if the 95% CI's lower end is above "
-        "-margin, fails if its upper end is below -margin"
+        "A >= B (non-inferiority within the claim's declared margin) holds if Welch's test rejects effect = -margin "
+        "(p < 0.05, no adjustment) with the effect above -margin, fails if it rejects with the effect below -margin "
+        "and its Holm-adjusted p is below 0.05, and is inconclusive otherwise; alone in its claim: holds if the 95% "
+        "CI's lower end is above -margin, fails if its upper end is below -margin"
+    ),
+    Direction.EQUIVALENT: (
+        "A = B (equivalence within the claim's declared margin, Schuirmann's TOST) holds if the 90% Welch interval "
+        "lies inside (-margin, +margin) (both one-sided tests at 0.05 reject, no adjustment), fails if that interval "
+        "lies wholly beyond one end of the margin and the one-sided p of that side, Holm-adjusted, is below 0.05, "
+        "and is inconclusive otherwise"
     ),
 }
-"""The rule behind each verdict, stated once in the report. Any direction is inconclusive when a
-configuration has fewer than two seeds (no CI), and "not run" when its runs are missing."""
+"""The rule behind each comparison's verdict, stated once in the report. Any direction is
+inconclusive when a configuration has fewer than two seeds (no CI), and "not run" when its runs are
+missing."""
+
+CLAIM_RULE = (
+    "A claim says that every one of its comparisons holds. It holds if every comparison holds, each at its "
+    "own unadjusted level 0.05: an intersection-union test, which reads holds wrongly at most 5% of the time "
+    "because the one comparison that is truly on the wrong side would itself have to be decisive, whatever the "
+    "others do; no adjustment is needed. It fails if any comparison fails with a Holm-adjusted p below 0.05 "
+    "(Holm over the claim's deciding comparisons), so a claim whose comparisons all truly go its way reads fails "
+    "at most 5% of the time. Otherwise it is inconclusive."
+)
+"""How a claim's comparison verdicts combine (:func:`family_decisions`, :func:`combine`)."""
 
 _CODES = {1: Verdict.HOLDS, -1: Verdict.FAILS, 0: Verdict.INCONCLUSIVE}
+
+
+def _one_sided(t: np.ndarray, df: np.ndarray, se: np.ndarray, upper: bool) -> np.ndarray:
+    """P(T > t) (upper) or P(T < t), with se = 0 deciding (p 0 or 1) and NaN se giving NaN."""
+    with np.errstate(invalid="ignore"):
+        p = scipy_stats.t.sf(t, df) if upper else scipy_stats.t.cdf(t, df)
+    p = np.where(se == 0, np.where((t > 0) if upper else (t < 0), 0.0, 1.0), p)
+    return np.where(np.isnan(se), np.nan, p)
+
+
+def decision_p_values(
+    direction: Direction, value: np.ndarray, se: np.ndarray, df: np.ndarray, margin: float | np.ndarray = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """(p of the test whose rejection reads "holds", p of the test whose rejection reads "fails"),
+    vectorised.
+
+    Directional comparisons: both are the two-sided p at the boundary (:func:`t_p_value`); the sign
+    of the effect says which reading a rejection gives. Equivalence: "holds" takes TOST's p, the
+    larger of the one-sided p's of "effect <= -margin" and "effect >= +margin"; "fails" the smaller of
+    the one-sided p's of "effect <= +margin" (against "above") and "effect >= -margin" (against "below")."""
+    value = np.asarray(value, dtype=np.float64)
+    se = np.asarray(se, dtype=np.float64)
+    if direction is not Direction.EQUIVALENT:
+        p = t_p_value(value, se, df, boundary(direction, float(margin)))
+        return p, p
+    margin = np.asarray(margin, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        above_low = (value + margin) / se  # t of "effect > -margin"
+        below_high = (value - margin) / se  # t of "effect < +margin"
+    hold = np.maximum(_one_sided(above_low, df, se, True), _one_sided(below_high, df, se, False))
+    fail = np.minimum(_one_sided(below_high, df, se, True), _one_sided(above_low, df, se, False))
+    return hold, fail
+
+
+def _claimed_sign(direction: Direction, value: np.ndarray, margin: float | np.ndarray) -> np.ndarray:
+    """The sign of the distance from the boundary in the claimed direction (+1: the claimed side)."""
+    value = np.asarray(value, dtype=np.float64)
+    distance = value + np.asarray(margin, dtype=np.float64) if direction is Direction.AT_LEAST else value
+    return np.sign(-distance if direction is Direction.LESS else distance)
+
+
+def family_decisions(
+    directions: Sequence[Direction],
+    value: np.ndarray,
+    se: np.ndarray,
+    df: np.ndarray,
+    margins: Sequence[float] | np.ndarray | None = None,
+    alpha: float = ALPHA,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The comparisons of one all-must-hold claim, vectorised over leading axes: (codes +1 holds /
+    -1 fails / 0 inconclusive per comparison, the Holm-adjusted "fails" p per comparison, the
+    claim's code), by :data:`CLAIM_RULE`.
+
+    ``value``, ``se`` and ``df`` have the m comparisons on their last axis (``directions`` and
+    ``margins`` give one per comparison). A comparison holds when its own unadjusted test reads
+    holds (intersection-union: no adjustment), fails when its "fails" p, Holm-adjusted over the m
+    comparisons, is below ``alpha`` in the failing direction; the claim holds if every comparison
+    holds, fails if any fails, and is inconclusive otherwise. A NaN se (fewer than two seeds) is
+    inconclusive and stays in Holm's family with p = 1."""
+    value = np.asarray(value, dtype=np.float64)
+    se = np.asarray(se, dtype=np.float64)
+    df = np.asarray(df, dtype=np.float64)
+    m = value.shape[-1]
+    if len(directions) != m:
+        raise ValueError(f"family_decisions needs one direction per comparison ({m}), got {len(directions)}")
+    margins = np.zeros(m) if margins is None else np.asarray(margins, dtype=np.float64)
+    holds, fail_p, failing = [], [], []
+    for i, direction in enumerate(directions):
+        hold_p, p_fail = decision_p_values(direction, value[..., i], se[..., i], df[..., i], margins[i])
+        hold_p = np.nan_to_num(hold_p, nan=1.0)
+        if direction is Direction.EQUIVALENT:
+            holds.append(hold_p < alpha)
+            failing.append(np.ones(value.shape[:-1], dtype=bool))
+        else:
+            sign = _claimed_sign(direction, value[..., i], margins[i])
+            holds.append((hold_p < alpha) & (sign > 0))
+            failing.append(sign <= 0)  # seeds without spread exactly at the boundary fail a strict claim
+        fail_p.append(p_fail)
+    adjusted = holm(np.stack(fail_p, axis=-1))
+    fails = (adjusted < alpha) & np.stack(failing, axis=-1)
+    holding = np.stack(holds, axis=-1)
+    codes = np.where(holding, 1, np.where(fails, -1, 0)).astype(int)
+    claim = np.where(fails.any(axis=-1), -1, np.where(holding.all(axis=-1), 1, 0)).astype(int)
+    return codes, adjusted, claim
 
 
 def decisions(
     direction: Direction, value: np.ndarray, adjusted_p: np.ndarray, margin: float = 0.0, alpha: float = ALPHA
 ) -> np.ndarray:
-    """+1 (holds), -1 (fails) or 0 (inconclusive) per comparison, vectorised (:data:`VERDICT_RULES`)."""
-    distance = np.asarray(value, dtype=np.float64) - boundary(direction, margin)
-    claimed = -distance if direction is Direction.LESS else distance
+    """+1 (holds), -1 (fails) or 0 (inconclusive) per directional comparison whose p (two-sided, at
+    its boundary) is ``adjusted_p``, vectorised: decisive when that p is below ``alpha``, the sign
+    of the effect saying which (the rule of a family of one)."""
+    if direction is Direction.EQUIVALENT:
+        raise ValueError("an equivalence comparison is decided by equivalence_decisions (TOST), not a two-sided p")
+    sign = _claimed_sign(direction, np.asarray(value, dtype=np.float64), margin)
     decisive = np.nan_to_num(np.asarray(adjusted_p, dtype=np.float64), nan=1.0) < alpha
-    return np.where(decisive, np.where(claimed > 0, 1, -1), 0).astype(int)
+    return np.where(decisive, np.where(sign > 0, 1, -1), 0).astype(int)
 
 
 def verdict(direction: Direction, estimate: Estimate, margin: float = 0.0, adjusted_p: float | None = None) -> Verdict:
-    """Apply :data:`VERDICT_RULES` to ``estimate``; ``adjusted_p`` is its Holm-adjusted p in its
-    claim's family (None: a family of one, its own p)."""
+    """Apply :data:`VERDICT_RULES` to ``estimate`` alone (a family of one; ``adjusted_p``: a p to
+    use instead of its own, for a directional comparison)."""
+    if direction is Direction.EQUIVALENT:
+        return equivalence(estimate, margin)
     if adjusted_p is None:
         adjusted_p = p_value(estimate, boundary(direction, margin))
     return _CODES[int(decisions(direction, estimate.value, adjusted_p, margin))]
 
 
 def combine(verdicts: Sequence[Verdict]) -> Verdict:
-    """A claim made of several (Holm-adjusted) comparisons: fails if any fails, else "failed run" if
-    a run it needs failed, else not run if any is missing, holds if all hold, inconclusive otherwise."""
+    """A claim made of several comparisons (each judged by :func:`family_decisions`): fails if any
+    fails, else "failed run" if a run it needs failed, else not run if any is missing, holds if all
+    hold, inconclusive otherwise (:data:`CLAIM_RULE`)."""
     if Verdict.FAILS in verdicts:
         return Verdict.FAILS
     if Verdict.FAILED_RUN in verdicts:
@@ -316,6 +449,19 @@ def combine(verdicts: Sequence[Verdict]) -> Verdict:
     if all(v is Verdict.HOLDS for v in verdicts):
         return Verdict.HOLDS
     return Verdict.INCONCLUSIVE
+
+
+def change_decisions(
+    value: np.ndarray, se: np.ndarray, df: np.ndarray, alpha: float = ALPHA
+) -> tuple[np.ndarray, np.ndarray]:
+    """``python -m benchmarks.compare``'s rule, vectorised: each configuration's change B - A (its
+    Welch estimate, both samples' variances in ``se``) tested against 0 two-sided, the p-values
+    Holm-adjusted across the configurations on the last axis: (+1 B higher / -1 B lower / 0 no
+    detectable change per configuration, the Holm-adjusted p). The probability that any
+    configuration reads changed when none changed is at most ``alpha``."""
+    adjusted = holm(t_p_value(value, se, df))
+    decisive = adjusted < alpha
+    return np.where(decisive, np.sign(np.asarray(value, dtype=np.float64)), 0).astype(int), adjusted
 
 
 # Equivalence (TOST) -------------------------------------------------------------------------------------
@@ -494,3 +640,64 @@ def probability_of_improvement(
     if direction is Direction.LESS:
         value = -value
     return float(((value > 0) + 0.5 * (value == 0)).mean())
+
+
+MIN_SEEDS_FOR_INTERVAL = 3
+"""Fewest seeds per configuration for which P(improvement) gets a bootstrap interval (below it, the
+resampled seeds of a configuration take too few distinct values to show anything)."""
+BOOTSTRAP_REPS = 2000
+"""Resamples of :func:`probability_of_improvement_ci` (a fixed generator: the same interval each build)."""
+BOOTSTRAP_SEED = 0
+_BOOTSTRAP_CELLS = 2_000_000
+"""Largest number of (resample, seed combination) cells evaluated at once (memory bound)."""
+
+
+def probability_of_improvement_ci(
+    samples: Sequence[np.ndarray],
+    weights: Sequence[float],
+    reference: float = 0.0,
+    direction: Direction | None = None,
+    confidence: float = CONFIDENCE,
+    reps: int = BOOTSTRAP_REPS,
+    seed: int = BOOTSTRAP_SEED,
+) -> tuple[float, float]:
+    """Stratified-bootstrap percentile interval of :func:`probability_of_improvement` (rliable's
+    interval for it, Agarwal et al. 2021): each configuration's seeds are resampled with
+    replacement on their own (the strata), P(improvement) is recomputed on every resample, and the
+    (1 -+ confidence) / 2 quantiles of those values are the interval. (NaN, NaN) when a
+    configuration has fewer than :data:`MIN_SEEDS_FOR_INTERVAL` seeds. Like every percentile
+    bootstrap at a handful of seeds the interval is narrower than its nominal level: it shows the
+    spread of P(improvement), it decides nothing."""
+    arrays = [np.asarray(sample, dtype=np.float64) for sample in samples]
+    if not arrays or min(array.size for array in arrays) < MIN_SEEDS_FOR_INTERVAL:
+        return math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    picks = [array[rng.integers(0, array.size, size=(reps, array.size))] for array in arrays]
+    k = len(arrays)
+    cells = int(np.prod([array.size for array in arrays]))
+    chunk = max(1, _BOOTSTRAP_CELLS // cells)
+    values = np.empty(reps)
+    for start in range(0, reps, chunk):
+        stop = min(reps, start + chunk)
+        total = np.zeros((stop - start, *(array.size for array in arrays)))
+        for i, (weight, pick) in enumerate(zip(weights, picks, strict=True)):
+            shape = (stop - start,) + (1,) * i + (arrays[i].size,) + (1,) * (k - i - 1)
+            total = total + weight * pick[start:stop].reshape(shape)
+        total = total - reference
+        if direction is Direction.LESS:
+            total = -total
+        values[start:stop] = ((total > 0) + 0.5 * (total == 0)).reshape(stop - start, -1).mean(axis=1)
+    low, high = np.quantile(values, [(1 - confidence) / 2, (1 + confidence) / 2])
+    return float(low), float(high)
+
+
+def pooled_std(samples: Sequence[np.ndarray]) -> float:
+    """The pooled seed-to-seed standard deviation of several configurations:
+    sqrt(sum_i (n_i - 1) s_i^2 / sum_i (n_i - 1)) over the configurations with at least two seeds;
+    NaN if none has two. The nuisance parameter of prospective power: it says how noisy one seed is,
+    not how large any effect is."""
+    arrays = [np.asarray(sample, dtype=np.float64) for sample in samples if np.size(sample) > 1]
+    dof = sum(array.size - 1 for array in arrays)
+    if dof == 0:
+        return math.nan
+    return math.sqrt(sum((array.size - 1) * array.var(ddof=1) for array in arrays) / dof)
