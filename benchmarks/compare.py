@@ -4,9 +4,14 @@
 
 A is the reference (e.g. fp32), B the change (e.g. ``--precision bf16``, ``--set eval.boundary=wrap``,
 another commit). For every configuration and arm stored in both: the mean accuracy over k = 1..T
-(mean over seeds) of A and of B, A's 95% t-interval of the mean, and whether B's mean lies outside it; for
-every claim: both verdicts. Nothing is trained; both folders are read as the report reads them.
-The exit status is 0 whatever the differences (they are the result, not an error).
+(per seed, then over seeds) of A and of B, the change B - A with its 95% Welch t-interval (both
+folders' seeds: each sample's variance counts), and whether the change is detectable: Welch's
+two-sided test of B - A = 0 per configuration, the p-values Holm-adjusted across the configurations
+compared, so that with no real change anywhere the probability that any configuration reads
+"changed" is at most 5% (``tests/test_calibration.py`` simulates it). A configuration with one seed
+in either folder has no test (its numbers are descriptive). For every claim: both verdicts. Nothing
+is trained; both folders are read as the report reads them. The exit status is 0 whatever the
+differences (they are the result, not an error).
 """
 
 from __future__ import annotations
@@ -17,16 +22,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from aorbench.errors import AorError, cli_entry
+from benchmarks.reporting import stats
 from benchmarks.reporting.claims import budget_fractions, evaluate_claims
 from benchmarks.reporting.figures import configuration_entries, report_curve_metrics
-from benchmarks.reporting.tables import Table, interval, leaderboard, number
+from benchmarks.reporting.tables import MISSING, ONE_SEED, Table, interval, number, per_seed_mean_accuracy
 from benchmarks.results import StoredResults, read_results
-
-MEAN_STATISTIC = "mean k=1..T"
-"""The leaderboard statistic compared: accuracy averaged over k = 1..T, per seed, then over seeds."""
 
 
 @dataclass(frozen=True)
@@ -38,13 +42,21 @@ class Comparison:
     summary: str
 
 
-def _configuration_means(stored: StoredResults) -> pd.DataFrame:
-    """One row per stored configuration and arm: mean, CI and seeds of the mean accuracy over k."""
-    entries = configuration_entries(stored)
-    frames = [leaderboard(stored.tables, entries, arm, f"configurations_{arm}", "")[0].data for arm in stored.arms]
-    every = pd.concat(frames, ignore_index=True)
-    every = every[every["statistic"] == MEAN_STATISTIC]
-    return every[["arm", "method", "variant", "n_seeds", "mean", "ci_low", "ci_high"]]
+def _per_seed(stored: StoredResults) -> dict[tuple[str, str, str], np.ndarray]:
+    """(arm, method, variant) -> mean accuracy over k = 1..T per seed, for every stored configuration."""
+    values = {}
+    for arm in stored.arms:
+        for entry in configuration_entries(stored):
+            runs = stored.tables.runs_of(entry, arm)
+            if not runs.empty:
+                values[(arm, entry.method, entry.variant)] = per_seed_mean_accuracy(runs).to_numpy()
+    return values
+
+
+def _changed_text(code: int, one_seed: bool) -> str:
+    if one_seed:
+        return f"untested ({ONE_SEED})"
+    return {1: "yes: B higher", -1: "yes: B lower", 0: "no"}[code]
 
 
 def compare(reference: StoredResults, change: StoredResults) -> Comparison:
@@ -54,25 +66,26 @@ def compare(reference: StoredResults, change: StoredResults) -> Comparison:
             f"the folders hold different data sets ({reference.dataset} {reference.dataset_hash[:8]}, "
             f"{change.dataset} {change.dataset_hash[:8]}): compare results of one data set"
         )
-    merged = _configuration_means(reference).merge(
-        _configuration_means(change), on=["arm", "method", "variant"], suffixes=("_a", "_b")
-    )
-    if merged.empty:
+    a, b = _per_seed(reference), _per_seed(change)
+    shared_keys = sorted(key for key in a if key in b)
+    if not shared_keys:
         raise AorError("the two folders share no configuration (method, variant, arm)")
-    merged = merged.sort_values(["arm", "method", "variant"]).reset_index(drop=True)
-    outside = (merged["mean_b"] < merged["ci_low_a"]) | (merged["mean_b"] > merged["ci_high_a"])
+    estimates = [stats.contrast([b[key], a[key]], [1.0, -1.0]) for key in shared_keys]
+    codes, adjusted = stats.change_decisions(
+        np.array([e.value for e in estimates]), np.array([e.se for e in estimates]), np.array([e.df for e in estimates])
+    )
+    one_seed = [min(a[key].size, b[key].size) < 2 for key in shared_keys]
     accuracy = pd.DataFrame(
         {
-            "arm": merged["arm"],
-            "configuration": merged["method"] + "/" + merged["variant"],
-            "seeds A, B": merged["n_seeds_a"].astype(str) + ", " + merged["n_seeds_b"].astype(str),
-            "A": [number(value) for value in merged["mean_a"]],
-            "A's 95% CI": [
-                interval(low, high) for low, high in zip(merged["ci_low_a"], merged["ci_high_a"], strict=True)
-            ],
-            "B": [number(value) for value in merged["mean_b"]],
-            "B - A": [number(value) for value in merged["mean_b"] - merged["mean_a"]],
-            "B outside A's CI": ["yes" if flag else "no" for flag in outside],
+            "arm": [arm for arm, _, _ in shared_keys],
+            "configuration": [f"{method}/{variant}" for _, method, variant in shared_keys],
+            "seeds A, B": [f"{a[key].size}, {b[key].size}" for key in shared_keys],
+            "A": [number(a[key].mean()) for key in shared_keys],
+            "B": [number(b[key].mean()) for key in shared_keys],
+            "B - A": [number(e.value) for e in estimates],
+            "95% CI of B - A": [interval(e.ci_low, e.ci_high) for e in estimates],
+            "p (Holm)": [MISSING if single else number(p) for p, single in zip(adjusted, one_seed, strict=True)],
+            "changed": [_changed_text(int(c), single) for c, single in zip(codes, one_seed, strict=True)],
         }
     )
     verdicts_a = {
@@ -94,9 +107,12 @@ def compare(reference: StoredResults, change: StoredResults) -> Comparison:
         }
     )
     changed = sum(verdicts_a[key] != verdicts_b[key] for key in shared)
+    untested = sum(one_seed)
     summary = (
-        f"{int(outside.sum())} of {len(merged)} configurations have B's mean accuracy outside A's 95% CI; "
-        f"{changed} of {len(shared)} claim verdicts differ"
+        f"{int(np.count_nonzero(codes))} of {len(shared_keys)} configurations changed their mean accuracy detectably "
+        f"(Welch's test of B - A on both folders' seeds, Holm-adjusted across the {len(shared_keys)} configurations)"
+        + (f", {untested} untested ({ONE_SEED})" if untested else "")
+        + f"; {changed} of {len(shared)} claim verdicts differ"
     )
     caption = f"Mean accuracy over k = 1..T, A = {reference.results_folder}, B = {change.results_folder}"
     return Comparison(

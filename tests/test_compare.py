@@ -32,11 +32,36 @@ def test_a_change_is_shown_beside_the_reference(tmp_path, capsys):
     assert compare.main([str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert text == out.read_text()
-    assert "of 2 configurations have B's mean accuracy outside A's 95% CI" in text
-    rows = {line.split(" | ")[1]: line for line in text.splitlines() if line.startswith("| left |")}
+    assert "of 2 configurations changed their mean accuracy detectably (Welch's test of B - A" in text
+    assert "Holm-adjusted across the 2 configurations" in text
+    rows = {line.split(" | ")[1]: line.split(" | ") for line in text.splitlines() if line.startswith("| left |")}
     assert set(rows) == {"random/default", "cem_linear/default"}
-    assert "| 0.000 | no |" in rows["random/default"]  # the same seeded runs: identical numbers
-    assert "| 0.000 |" not in rows["cem_linear/default"]  # another initial std: other numbers
+    random = rows["random/default"]
+    assert random[5] == "0.000" and random[7] == "1.000" and random[8] == "no |"  # the same seeded runs
+    assert rows["cem_linear/default"][5] != "0.000"  # another initial std: other numbers
+
+
+def test_each_change_is_tested_with_both_samples_and_holm_across_configurations():
+    """The rule by hand: Welch on B - A with both variances, Holm over the configurations."""
+    import numpy as np
+
+    from benchmarks.reporting import stats
+
+    a = [np.array([0.70, 0.71, 0.69]), np.array([0.50, 0.52, 0.51])]
+    b = [np.array([0.78, 0.80, 0.79]), np.array([0.52, 0.55, 0.51])]
+    estimates = [stats.contrast([y, x], [1, -1]) for x, y in zip(a, b, strict=True)]
+    p = [stats.p_value(e) for e in estimates]
+    codes, adjusted = stats.change_decisions(
+        np.array([e.value for e in estimates]), np.array([e.se for e in estimates]), np.array([e.df for e in estimates])
+    )
+    assert p[0] < p[1]
+    assert adjusted.tolist() == pytest.approx([2 * p[0], max(2 * p[0], p[1])])
+    assert codes.tolist() == [1, 0]  # the second change is well inside its noise
+    # The old rule, "B's mean outside A's 95% CI", ignores B's variance: here B's mean 0.730 lies
+    # above A's CI [0.675, 0.725], yet B is so noisy that Welch's test sees no change.
+    noisy = np.array([0.69, 0.77, 0.73])
+    assert noisy.mean() > stats.mean_ci(a[0])[1]
+    assert stats.p_value(stats.contrast([noisy, a[0]], [1, -1])) > 0.05
 
 
 def test_folders_of_different_data_sets_are_refused(tmp_path, capsys):

@@ -38,13 +38,37 @@ def test_findings_are_computed_from_the_runs():
     lines = summary.findings(results, ["left"], evaluate_claims(results))
     assert 3 <= len(lines) <= 5
     difference = stats.contrast(
-        [np.array(LEVELS[("td3_vtm", "ours")]), np.array(LEVELS[("random", "default")])], [1, -1]
+        [np.array(LEVELS[("td3_vtm", "ours")]), np.array(LEVELS[("random", "default")])], [1, -1], confidence=0.975
+    )  # the best of 2 planners: an interval simultaneous over both
+    assert lines[0].startswith(
+        "left arm, mean accuracy over k = 1..3: 1 of 2 learned planners beat uniform random moves (Welch's test "
+        "of the difference, Holm-adjusted across the 2 planners: TD3-VTM)"
     )
-    assert lines[0].startswith("left arm, mean accuracy over k = 1..3: 1 of 2 learned planners beat uniform random")
-    assert ": TD3-VTM)" in lines[0] and f"{difference.value:+.3f} (95% CI [{difference.ci_low:.3f}, " in lines[0]
-    assert "the best configuration is TD3-VTM with 0.810" in lines[1] and "oracle's 0.960" in lines[1]
+    assert f"{difference.value:+.3f} (97.5% CI [{difference.ci_low:.3f}, {difference.ci_high:.3f}], " in lines[0]
+    assert "biased upward by the pick" in lines[0]
+    assert "the highest of 4 configurations is TD3-VTM with 0.810" in lines[1] and "oracle's 0.960" in lines[1]
     assert "3 random moves add +0.300" in lines[2]
     assert lines[-1].startswith("Claims (per claim and arm): ")
+
+
+def test_planners_beating_random_are_counted_after_holm():
+    """Two planners each 0.027 above random with p 0.03 alone: Holm doubles the smaller p, so
+    neither counts; one planner alone would."""
+    from types import SimpleNamespace
+
+    random = SimpleNamespace(values=np.array([0.70, 0.71, 0.69]))
+    planner = SimpleNamespace(values=np.array([0.717, 0.737, 0.727]))
+    alone = stats.contrast([planner.values, random.values], [1, -1])
+    p = stats.p_value(alone)
+    assert 0.025 < p < 0.05  # decisive alone, not after doubling
+    assert summary.beating_random([planner], random) == [True]
+    assert summary.beating_random([planner, planner], random) == [False, False]
+    one_seed = SimpleNamespace(values=np.array([0.99]))
+    assert summary.beating_random([one_seed], random) == [False]  # no test from one seed
+
+
+def test_one_seed_numbers_are_labelled_descriptive():
+    assert summary._difference(np.array([0.8]), np.array([0.7, 0.71])) == "+0.095 (descriptive, 1 seed)"
 
 
 def test_verdict_counts_per_paper():

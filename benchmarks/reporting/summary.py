@@ -4,7 +4,11 @@ verdicts and folded long tables.
 Functions here return report blocks (:mod:`benchmarks.report`'s Heading, Text, TableBlock, ...),
 tables and figure files; ``report.build_document`` places them. They read the stored results only
 through the objects the report already holds. The summary's findings are computed from the runs
-(never written by hand): each number with its 95% Welch CI, as the claims use.
+(never written by hand): each number with its 95% Welch CI, as the claims use. Where the summary
+counts planners that beat random, the p-values are Holm-adjusted across the planners; where it
+names the best configuration, the pick is made on these runs, so its difference is shown with an
+interval simultaneous over every configuration it was picked from (Bonferroni) and is said to be
+biased upward by the pick; a number from one seed is labelled descriptive.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from benchmarks.report import Block, FigureBlock, Heading, Items, TableBlock, Te
 from benchmarks.reporting import figures, stats
 from benchmarks.reporting.claims import Accuracy, ClaimResult, budget_percent
 from benchmarks.reporting.stats import Verdict
-from benchmarks.reporting.tables import Table, interval
+from benchmarks.reporting.tables import ONE_SEED, Table, interval
 from benchmarks.results import ResultTables
 from benchmarks.studies import CROSS, STUDIES, ResolvedEntry, Study
 
@@ -152,10 +156,29 @@ def _is_baseline(method: str) -> bool:
     return method in catalog.BASELINE_NAMES or (catalog.is_available(method) and catalog.get_entry(method).baseline)
 
 
-def _difference(a: np.ndarray, b: np.ndarray) -> str:
-    estimate = stats.contrast([a, b], [1.0, -1.0])
+def _difference(a: np.ndarray, b: np.ndarray, among: int = 1) -> str:
+    """mean(a) - mean(b) with its Welch CI; ``among`` > 1: the pair was picked from that many
+    configurations, so the interval is simultaneous over them (level 1 - 0.05 / among)."""
+    confidence = 1.0 - stats.ALPHA / among
+    estimate = stats.contrast([a, b], [1.0, -1.0], confidence=confidence)
+    if min(a.size, b.size) < 2:
+        return f"{estimate.value:+.3f} ({ONE_SEED})"
     ci = interval(estimate.ci_low, estimate.ci_high)
-    return f"{estimate.value:+.3f} (95% CI {ci})"
+    if among == 1:
+        return f"{estimate.value:+.3f} (95% CI {ci})"
+    return f"{estimate.value:+.3f} ({confidence:.1%} CI {ci}, simultaneous over the {among} it was picked from)"
+
+
+def beating_random(learned: Sequence[Measured], random: Measured) -> list[bool]:
+    """Which learned planners beat random: Welch's two-sided test of each planner's difference from
+    random, the p-values Holm-adjusted across the planners (a planner with one seed has no test and
+    stays in the family with p = 1), beating where the adjusted p is below 0.05 and the difference
+    positive. Under a global null the chance that any planner reads "beats random" is at most 5%."""
+    estimates = [stats.contrast([m.values, random.values], [1.0, -1.0]) for m in learned]
+    value = np.array([e.value for e in estimates])
+    p = stats.t_p_value(value, np.array([e.se for e in estimates]), np.array([e.df for e in estimates]))
+    adjusted = stats.holm(p)
+    return [bool(q < stats.ALPHA and v > 0) for q, v in zip(adjusted, value, strict=True)]
 
 
 def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[ClaimResult]) -> list[str]:
@@ -174,27 +197,30 @@ def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[
         learned = [m for m in every if not _is_baseline(m.entry.method)]
         random = measured.get("random")
         if random is not None and learned:
-            beating = []
-            for m in learned:
-                estimate = stats.contrast([m.values, random.values], [1.0, -1.0])
-                if estimate.ci_low > 0:
-                    beating.append(m.entry.label)
+            beating = [
+                m.entry.label for m, beats in zip(learned, beating_random(learned, random), strict=True) if beats
+            ]
+            single = [m.entry.label for m in learned if m.values.size < 2]
             best = max(learned, key=lambda m: m.values.mean())
             named = f": {', '.join(beating)}" if beating else ""
+            untested = f"; {len(single)} with one seed not tested ({ONE_SEED})" if single else ""
             lines.append(
-                f"{where}: {len(beating)} of {len(learned)} learned planners beat uniform random moves (95% Welch CI "
-                f"of the difference above 0{named}); the best, {best.entry.label}, "
-                f"scores {best.values.mean():.3f} against random's {random.values.mean():.3f}: "
-                f"{_difference(best.values, random.values)}."
+                f"{where}: {len(beating)} of {len(learned)} learned planners beat uniform random moves (Welch's test "
+                f"of the difference, Holm-adjusted across the {len(learned)} planners{named}{untested}); the highest "
+                f"mean, {best.entry.label}, scores {best.values.mean():.3f} against random's "
+                f"{random.values.mean():.3f}: {_difference(best.values, random.values, len(learned))} (picked on "
+                "these runs: the estimate is biased upward by the pick)."
             )
         honest = [m for m in every if not m.entry.cheats]
         oracle = next((m for m in every if m.entry.cheats), None)
         if oracle is not None and honest:
             best = max(honest, key=lambda m: m.at_t.mean())
+            gap = _difference(oracle.at_t, best.at_t, len(honest)).replace("+", "", 1)
             lines.append(
-                f"{arm} arm, accuracy at k = {horizon}: the best configuration is {best.entry.label} with "
-                f"{best.at_t.mean():.3f}, {_difference(oracle.at_t, best.at_t).replace('+', '', 1)} below the "
-                f"oracle's {oracle.at_t.mean():.3f} (the oracle peeks at the true object: an upper bound, not a rival)."
+                f"{arm} arm, accuracy at k = {horizon}: the highest of {len(honest)} configurations is "
+                f"{best.entry.label} with {best.at_t.mean():.3f}, {gap} below the oracle's {oracle.at_t.mean():.3f} "
+                "(picked on these runs, so the gap is biased downward; the oracle peeks at the true object: an upper "
+                "bound, not a rival)."
             )
         single = measured.get("single_view")
         if single is not None and random is not None:

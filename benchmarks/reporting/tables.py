@@ -35,13 +35,21 @@ from aorbench.errors import AorError
 from aorbench.evaluate import BOUNDARY_INTERPRETATION, EvalConfig
 from benchmarks.catalog import MethodEntry
 from benchmarks.reporting import stats
-from benchmarks.reporting.claims import NON_INFERIORITY_MARGIN, ClaimResult, budget_percent
-from benchmarks.reporting.stats import VERDICT_RULES, Verdict
+from benchmarks.reporting.claims import (
+    DECLARED_EFFECTS,
+    NON_INFERIORITY_MARGIN,
+    NON_INFERIORITY_WHY,
+    ClaimResult,
+    budget_percent,
+)
+from benchmarks.reporting.stats import CLAIM_RULE, VERDICT_RULES, Verdict
 from benchmarks.results import SCHEDULING_GOAL, ResultTables, scheduling_floor, scheduling_ratio
 from benchmarks.studies import ResolvedEntry
 from data.rendered_report import statistics_table
 
 MISSING = "—"
+ONE_SEED = "descriptive, 1 seed"
+"""The label of every number computed from one seed: it describes, it is never a verdict."""
 LATEX_SYMBOLS = {
     "±": r"$\pm$",
     "σ": r"$\sigma$",
@@ -195,6 +203,12 @@ def _per_k_summaries(moves: pd.DataFrame) -> dict[int, stats.SeedSummary]:
     }
 
 
+def per_seed_mean_accuracy(runs: pd.DataFrame) -> pd.Series:
+    """One configuration's mean accuracy over k = 1..T per seed (the leaderboard's "mean k=1..T"
+    before it is averaged over seeds), indexed by seed."""
+    return _accuracy_matrix(runs).mean(axis=1)
+
+
 LEADERBOARD_COLUMNS = (
     "arm", "label", "method", "variant", "cheats", "statistic", "n_seeds", "mean", "std", "ci_low", "ci_high", "iqm",
 )  # fmt: skip
@@ -216,7 +230,7 @@ def leaderboard(
             missing.append(f"{entry.label} ({entry.method}/{entry.variant})")
             continue
         moves = _accuracy_matrix(runs)
-        measured.append((entry, moves, stats.summarize(moves.mean(axis=1).to_numpy())))
+        measured.append((entry, moves, stats.summarize(per_seed_mean_accuracy(runs).to_numpy())))
     measured.sort(key=lambda item: (item[0].cheats, -item[2].mean, item[0].label))
     horizon = max((int(moves.columns.max()) for _, moves, _ in measured), default=0)
     rows, tidy, rank = [], [], 0
@@ -228,7 +242,7 @@ def leaderboard(
             row[f"k={k}"] = mean_std(per_k[k].mean, per_k[k].std) if k in per_k else MISSING
         tidy += [_tidy_row(arm, entry, f"k={k}", per_k[k]) for k in sorted(per_k)]
         row["mean k=1..T"] = mean_std(summary.mean, summary.std)
-        row["95% CI"] = interval(summary.ci_low, summary.ci_high)
+        row["95% CI"] = ONE_SEED if summary.n < 2 else interval(summary.ci_low, summary.ci_high)
         row["IQM"] = number(summary.iqm)
         rows.append(row)
         tidy.append(_tidy_row(arm, entry, "mean k=1..T", summary))
@@ -258,33 +272,43 @@ def verdict_rules_text() -> list[str]:
     """The verdict rules, stated once in the report."""
     return [
         *(f"{rule}." for rule in VERDICT_RULES.values()),
+        CLAIM_RULE,
         "The effect is the claimed contrast of configuration means (e.g. A - B) of a statistic computed per seed; "
         f"its {stats.CONFIDENCE:.0%} CI is Welch's t-interval (seeds of different configurations are independent "
         "runs; no equal variances assumed), calibrated at 3-10 seeds where a percentile bootstrap is not.",
-        "Multiplicity: a claim is a family of comparisons. Their p-values (per statistic) are adjusted by "
-        "Holm-Bonferroni, so the probability that any comparison of a claim is wrongly decisive is at most 5%; "
-        "a comparison whose own 95% CI excludes 0 can therefore stay inconclusive in a large family.",
-        f"The margin of A >= B is {NON_INFERIORITY_MARGIN:g} accuracy (one percentage point): A >= B holds even "
-        "when A is significantly below B, as long as it is significantly less than the margin below. Claims about "
-        "training curves compare one configuration's per-seed statistic with the threshold the claim names.",
+        "Columns: p is the comparison's own p (the test that reads holds: two-sided Welch at the boundary, TOST's "
+        "p for an equivalence), p fails (Holm) the p that reads fails, Holm-adjusted over the claim's deciding "
+        "comparisons (m of them). A comparison can therefore hold with p < 0.05 in a large claim, and a comparison "
+        "whose own 95% CI lies on the wrong side of 0 can stay inconclusive there.",
+        f"Margins are declared with each claim, never computed from the runs judged: A >= B tolerates "
+        f"{NON_INFERIORITY_MARGIN:g} mean accuracy ({NON_INFERIORITY_WHY}); A >= B holds even when A is "
+        "significantly below B, as long as it is significantly less than the margin below. Claims about training "
+        "curves compare one configuration's per-seed statistic with the threshold the claim names.",
         "P(improvement) is the probability that one seed of each configuration shows the claimed order "
-        "(rliable's probability of improvement; ties count half).",
-        f"An inconclusive comparison shows the smallest effect its seeds detect with {stats.POWER:.0%} power "
-        "(MDE, distance from the boundary, at the family's Bonferroni level 0.05 / m) and the seeds per "
-        "configuration that would detect the observed effect: a large MDE means too few seeds, a small MDE with "
-        "an effect near 0 means no effect to find.",
-        "A configuration with fewer than two seeds has no CI: its comparisons are inconclusive, with neither an "
-        "MDE nor a number of seeds (one seed has no std to size them from).",
-        "A claim made of several comparisons fails if any fails; reads failed run if a run it needs failed (the "
-        "error is listed under Failed runs); is not run if any comparison lacks its runs; holds if all hold; is "
-        "inconclusive otherwise. Only the first statistic listed (for accuracy claims, the mean accuracy over "
-        "k = 1..T) decides (a claim may name several deciding statistics, e.g. the thesis's C7: then every one must "
-        "hold); the accuracy at k = T is shown beside it (the column decides says which). T is the claim's paper's "
-        "own horizon where it states one (E-TRPO: T = 10), else the last k every compared run evaluated.",
+        "(rliable's probability of improvement; ties count half), with its stratified-bootstrap 95% interval "
+        f"(each configuration's seeds resampled on their own, {stats.BOOTSTRAP_REPS} resamples) where every "
+        f"configuration has at least {stats.MIN_SEEDS_FOR_INTERVAL} seeds; below that it is shown without an "
+        "interval and says so. It describes, it decides nothing.",
+        f"Power is prospective: every judged comparison shows its design's minimum detectable effect (MDE: the "
+        f"distance from the boundary its seeds detect with {stats.POWER:.0%} power at 0.05, the level at which a "
+        "comparison holds) and the seeds per configuration that detect each declared effect size of its statistic "
+        f"(accuracy: {', '.join(f'{d:g}' for d in DECLARED_EFFECTS)}), both computed from the pooled seed-to-seed "
+        "std of the claim's configurations, never from the observed effect. They describe what the design could "
+        "see; an inconclusive comparison is not evidence of no effect (only an equivalence test can show that).",
+        "A configuration with fewer than two seeds has no CI: its numbers are descriptive (1 seed) and its "
+        "comparisons inconclusive, with neither an MDE nor a number of seeds (one seed has no std to size them from).",
+        "A claim is not run if any comparison lacks its runs and reads failed run if a run it needs failed (the "
+        "error is listed under Failed runs). Only the first statistic listed (for accuracy claims, the mean accuracy "
+        "over k = 1..T) decides (a claim may name several deciding statistics, e.g. the thesis's C7: then every one "
+        "must hold, and Holm's family for fails spans all of them); the accuracy at k = T is shown beside it (the "
+        "column decides says which). T is the claim's paper's own horizon where it states one (E-TRPO: T = 10), "
+        "else the last k every compared run evaluated.",
         "Budget: every claim shows the fraction of its paper's training budget its runs had (the smallest over its "
-        "trained configurations). A claim whose mechanism did not show in training reads budget too small instead "
-        "of fails or inconclusive when that fraction is under 1 (the rule is stated beside it: e.g. PPO-DE's "
-        "entropy schedule shows only once adaptive c's sigma-bar has reached the first stage's lower bound).",
+        "trained configurations). A claim whose mechanism did not show in training reads budget too small, whatever "
+        "its comparisons gave (holds included: runs in which the mechanism never engaged can neither confirm nor "
+        "refute the paper's claim; the comparisons' own reading is given beside it), when that fraction is under 1 "
+        "(the rule is stated beside it: e.g. PPO-DE's entropy schedule shows only once adaptive c's sigma-bar has "
+        "reached the first stage's lower bound). At the paper's budget the verdict stands.",
     ]
 
 
@@ -309,7 +333,17 @@ def claims_summary(results: Sequence[ClaimResult]) -> Table:
                 "verdict": str(result.verdict),
                 "comparisons holding": f"{held}/{len(decisive)}",
                 "budget": budget_text(result.budget_fraction),
-                "why": result.note or MISSING,
+                "why": "; ".join(
+                    part
+                    for part in (
+                        result.note,
+                        f"{ONE_SEED}: a configuration has one seed, no verdict possible"
+                        if any(r.one_seed for r in decisive)
+                        else "",
+                    )
+                    if part
+                )
+                or MISSING,
                 "missing runs": "; ".join(m for m in result.missing if " failed: " not in m) or MISSING,
             }
         )
@@ -322,13 +356,37 @@ def claims_summary(results: Sequence[ClaimResult]) -> Table:
 
 
 def _seeds_needed(comparison: Any) -> str:
-    if comparison.verdict is not Verdict.INCONCLUSIVE or comparison.estimate is None:
+    """Seeds per configuration for each declared effect, e.g. "0.03: 18; 0.05: 8"."""
+    if comparison.estimate is None or min(comparison.seeds, default=0) < 2 or not comparison.seeds_needed:
+        return MISSING  # one seed has no std to size a sample from
+    return "; ".join(
+        f"{effect:g}: {f'> {stats.MAX_SEEDS}' if seeds is None else seeds}" for effect, seeds in comparison.seeds_needed
+    )
+
+
+def probability_text(probability: float, interval_ends: tuple[float, float], seeds: Sequence[int]) -> str:
+    """P(improvement) with its bootstrap interval, or labelled where the seeds allow none."""
+    if not math.isfinite(probability):
         return MISSING
-    if min(comparison.seeds, default=0) < 2:  # one seed has no std to size a sample from
+    if min(seeds, default=0) < 2:
+        return f"{number(probability, 2)} ({ONE_SEED})"
+    if not all(math.isfinite(end) for end in interval_ends):
+        return f"{number(probability, 2)} (no interval: < {stats.MIN_SEEDS_FOR_INTERVAL} seeds)"
+    return f"{number(probability, 2)} {interval(*interval_ends, digits=2)}"
+
+
+def _effect_text(comparison: Any) -> str:
+    estimate = comparison.estimate
+    if estimate is None:
         return MISSING
-    if comparison.seeds_needed is None:
-        return f"> {stats.MAX_SEEDS}" if comparison.estimate.value else "never (effect 0)"
-    return str(comparison.seeds_needed)
+    return f"{number(estimate.value)} ({ONE_SEED})" if comparison.one_seed else number(estimate.value)
+
+
+def _margin_text(comparison: Any) -> str:
+    declared = comparison.comparison
+    if declared.direction not in (stats.Direction.AT_LEAST, stats.Direction.EQUIVALENT):
+        return MISSING
+    return f"{declared.margin:g}" + (f" ({declared.margin_why})" if declared.margin_why else "")
 
 
 def claims_details(results: Sequence[ClaimResult]) -> Table:
@@ -336,7 +394,6 @@ def claims_details(results: Sequence[ClaimResult]) -> Table:
     for result in results:
         for comparison in result.comparisons:
             estimate = comparison.estimate
-            inconclusive = comparison.verdict is Verdict.INCONCLUSIVE
             rows.append(
                 {
                     "claim": result.claim.id,
@@ -346,14 +403,22 @@ def claims_details(results: Sequence[ClaimResult]) -> Table:
                     "T": MISSING if comparison.horizon is None else str(comparison.horizon),
                     "decides": "yes" if comparison.primary else "no",
                     "seeds": " vs ".join(str(n) for n in comparison.seeds),
-                    "means": " vs ".join(number(mean) for mean in comparison.means),
-                    "effect": number(estimate.value) if estimate else MISSING,
+                    "means": " vs ".join(number(mean) for mean in comparison.means)
+                    + (f" ({ONE_SEED})" if comparison.one_seed else ""),
+                    "effect": _effect_text(comparison),
+                    "margin": _margin_text(comparison),
                     "95% CI": interval(estimate.ci_low, estimate.ci_high) if estimate else MISSING,
-                    "p (Holm)": f"{number(comparison.adjusted_p)} (m = {comparison.family})" if estimate else MISSING,
-                    "P(improvement)": number(comparison.probability, 2),
+                    "p": number(comparison.p_value) if estimate else MISSING,
+                    "p fails (Holm)": f"{number(comparison.adjusted_p)} (m = {comparison.family})"
+                    if estimate
+                    else MISSING,
+                    "P(improvement)": probability_text(
+                        comparison.probability, comparison.probability_ci, comparison.seeds
+                    ),
                     "verdict": str(comparison.verdict),
-                    "MDE (80%)": number(comparison.detectable) if inconclusive else MISSING,
-                    "seeds to detect": _seeds_needed(comparison),
+                    "pooled std": number(comparison.pooled_std) if estimate else MISSING,
+                    "MDE (80%)": number(comparison.detectable) if estimate else MISSING,
+                    "seeds for declared effects": _seeds_needed(comparison),
                     "why not run": "; ".join(comparison.missing) or MISSING,
                 }
             )
@@ -366,21 +431,29 @@ def claims_details(results: Sequence[ClaimResult]) -> Table:
                     "direction": str(comparison.comparison.direction),
                     "reference": comparison.comparison.reference,
                     "margin": comparison.comparison.margin,
+                    "margin_why": comparison.comparison.margin_why,
                     "statistic": comparison.statistic,
                     "primary": comparison.primary,
                     "horizon": comparison.horizon,
                     "seeds": " ".join(str(n) for n in comparison.seeds),
+                    "one_seed": comparison.one_seed,
                     "effect": estimate.value if estimate else math.nan,
                     "ci_low": estimate.ci_low if estimate else math.nan,
                     "ci_high": estimate.ci_high if estimate else math.nan,
                     "se": estimate.se if estimate else math.nan,
                     "df": estimate.df if estimate else math.nan,
                     "p": comparison.p_value,
-                    "p_holm": comparison.adjusted_p,
+                    "p_fails_holm": comparison.adjusted_p,
                     "family": comparison.family,
                     "probability_of_improvement": comparison.probability,
+                    "probability_ci_low": comparison.probability_ci[0],
+                    "probability_ci_high": comparison.probability_ci[1],
+                    "pooled_std": comparison.pooled_std,
                     "mde": comparison.detectable,
-                    "seeds_to_detect": comparison.seeds_needed,
+                    **{
+                        f"seeds_for_{effect:g}": math.nan if seeds is None else seeds
+                        for effect, seeds in comparison.seeds_needed
+                    },
                     "verdict": str(comparison.verdict),
                     "budget_fraction": result.budget_fraction,
                     "missing": "; ".join(comparison.missing),
@@ -396,18 +469,21 @@ def claims_details(results: Sequence[ClaimResult]) -> Table:
         "seeds",
         "means",
         "effect",
+        "margin",
         "95% CI",
-        "p (Holm)",
+        "p",
+        "p fails (Holm)",
         "P(improvement)",
         "verdict",
+        "pooled std",
         "MDE (80%)",
-        "seeds to detect",
+        "seeds for declared effects",
         "why not run",
     ]
     return Table(
         "claims",
-        "Every comparison behind the claims: effect, its 95% Welch CI, Holm-adjusted p, P(improvement), the "
-        "verdict, and for an inconclusive comparison what its seeds could detect",
+        "Every comparison behind the claims: effect, its 95% Welch CI, its own p (holds: no adjustment) and its "
+        "Holm-adjusted p for fails, P(improvement), the verdict, and prospectively what its design could detect",
         _frame(rows, columns),
         pd.DataFrame(tidy),
     )
