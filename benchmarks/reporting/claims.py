@@ -62,7 +62,8 @@ NON_INFERIORITY_MARGIN = 0.03
 (:data:`ACCURACY_SEED_STD` = 0.033, rounded down to the smaller declared effect size). A margin
 of a third of that std (the 0.01 used before) made non-inferiority unreachable at any budget the
 suite can train (about 200 seeds per configuration to show A >= B at A = B); at 0.03 and A = B,
-10 seeds show it about 60% of the time (:mod:`benchmarks.reporting.calibration`)."""
+10 seeds show it about half the time (0.49 simulated by :mod:`benchmarks.reporting.calibration`,
+0.22 at 5 seeds, 0.10 at 3)."""
 NON_INFERIORITY_WHY = (
     f"{NON_INFERIORITY_MARGIN:g} accuracy: about one seed-to-seed std of the mean accuracy over k = 1..T "
     f"({ACCURACY_SEED_STD:g}, pooled over the stored synth paper and why-studies runs of the learned planners)"

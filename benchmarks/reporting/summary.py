@@ -175,10 +175,10 @@ def beating_random(learned: Sequence[Measured], random: Measured) -> list[bool]:
     stays in the family with p = 1), beating where the adjusted p is below 0.05 and the difference
     positive. Under a global null the chance that any planner reads "beats random" is at most 5%."""
     estimates = [stats.contrast([m.values, random.values], [1.0, -1.0]) for m in learned]
-    value = np.array([e.value for e in estimates])
-    p = stats.t_p_value(value, np.array([e.se for e in estimates]), np.array([e.df for e in estimates]))
-    adjusted = stats.holm(p)
-    return [bool(q < stats.ALPHA and v > 0) for q, v in zip(adjusted, value, strict=True)]
+    codes, _ = stats.change_decisions(
+        np.array([e.value for e in estimates]), np.array([e.se for e in estimates]), np.array([e.df for e in estimates])
+    )  # the same rule as python -m benchmarks.compare: Welch, Holm across, the sign says which way
+    return [bool(code == 1) for code in codes]
 
 
 def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[ClaimResult]) -> list[str]:
