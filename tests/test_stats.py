@@ -127,8 +127,10 @@ def exact_welch_size(seeds: int, alpha: float = 0.05) -> float:
 
     def rejected(b: float) -> float:
         df = (seeds - 1) / (b**2 + (1 - b) ** 2)
-        return 2 * scipy_stats.t.sf(scipy_stats.t.ppf(1 - alpha / 2, df), 2 * seeds - 2) * scipy_stats.beta.pdf(
-            b, shape, shape
+        return (
+            2
+            * scipy_stats.t.sf(scipy_stats.t.ppf(1 - alpha / 2, df), 2 * seeds - 2)
+            * scipy_stats.beta.pdf(b, shape, shape)
         )
 
     return integrate.quad(rejected, 0, 1, limit=200)[0]
@@ -182,9 +184,7 @@ def test_holm_keeps_a_claims_family_wise_error():
     seeds = 5
     groups = rng.normal(0.5, 0.05, size=(5, DRAWS, seeds))
     pairs = [(a, b) for a in range(3) for b in (3, 4)]
-    p = np.stack(
-        [stats.t_p_value(*simulate([groups[a], groups[b]], [1.0, -1.0])) for a, b in pairs], axis=-1
-    )
+    p = np.stack([stats.t_p_value(*simulate([groups[a], groups[b]], [1.0, -1.0])) for a, b in pairs], axis=-1)
     adjusted = stats.holm(p)
     family_wise = float((adjusted < stats.ALPHA).any(axis=-1).mean())
     assert family_wise < 0.05 + sampling_error(0.05)
@@ -299,6 +299,66 @@ def test_a_family_adjustment_can_leave_a_ci_excluding_zero_inconclusive():
     assert stats.verdict(Direction.GREATER, estimate) is Verdict.HOLDS
     (adjusted, _) = stats.holm(np.array([alone, 0.5]))
     assert stats.verdict(Direction.GREATER, estimate, adjusted_p=adjusted) is Verdict.INCONCLUSIVE
+
+
+def test_a_claim_holds_by_intersection_union_and_fails_by_holm():
+    """Three comparisons with p = 0.04, 0.04 and 0.001 (df large: p from the normal): holds needs
+    each p < 0.05 on its own side, fails needs Holm's adjusted p (0.08, 0.08, 0.003) below 0.05."""
+    df = np.full(3, 1e6)
+    se = np.ones(3)
+    z = scipy_stats.norm.isf(np.array([0.04, 0.04, 0.001]) / 2)
+    codes, adjusted, claim = stats.family_decisions([Direction.GREATER] * 3, z, se, df)
+    assert adjusted == pytest.approx([0.08, 0.08, 0.003], rel=1e-4)
+    assert codes.tolist() == [1, 1, 1] and int(claim) == 1  # Holm would have left two inconclusive
+    codes, _, claim = stats.family_decisions([Direction.GREATER] * 3, -z, se, df)
+    assert codes.tolist() == [0, 0, -1] and int(claim) == -1  # only the Holm-decisive one fails
+    mixed = np.array([z[0], -z[1], z[2]])
+    codes, _, claim = stats.family_decisions([Direction.GREATER] * 3, mixed, se, df)
+    assert codes.tolist() == [1, 0, 1] and int(claim) == 0
+    # a NaN se (one seed) is inconclusive and stays in Holm's family with p = 1
+    codes, adjusted, claim = stats.family_decisions(
+        [Direction.GREATER, Direction.LESS], np.array([5.0, -1.0]), np.array([np.nan, 1.0]), np.full(2, 1e6)
+    )
+    assert codes[0] == 0 and adjusted[0] == 1.0 and int(claim) == 0
+    assert codes[1] == 0  # LESS with p 0.317: inconclusive
+
+
+def test_equivalence_p_values_by_hand():
+    """value 0.01, se 0.01, df 10, margin 0.03: t = 4 against -margin, t = -2 against +margin.
+    TOST's p is the larger one-sided p, max(P(T > 4), P(T < -2)) = P(T < -2); "fails" takes the
+    smaller of the p's of lying beyond the margin, P(T > -2) (above +margin) and P(T < 4) (below -margin)."""
+    hold, fail = stats.decision_p_values(Direction.EQUIVALENT, 0.01, 0.01, 10.0, 0.03)
+    assert hold == pytest.approx(scipy_stats.t.cdf(-2.0, 10))
+    assert fail == pytest.approx(min(scipy_stats.t.sf(-2.0, 10), scipy_stats.t.cdf(4.0, 10)))
+    near = Estimate(0.01, math.nan, math.nan, se=0.01, df=10.0)
+    assert stats.verdict(Direction.EQUIVALENT, near, 0.03) is Verdict.HOLDS  # P(T < -2) = 0.037 < 0.05
+    codes, _, claim = stats.family_decisions([Direction.EQUIVALENT], np.array([0.01]), np.array([0.01]), [10.0], [0.03])
+    assert codes.tolist() == [1] and int(claim) == 1
+    far = stats.family_decisions([Direction.EQUIVALENT], np.array([0.1]), np.array([0.01]), [10.0], [0.05])
+    assert far[0].tolist() == [-1]  # 90% CI [0.082, 0.118] wholly above +0.05
+    p = stats.decision_p_values(Direction.GREATER, 0.02, 0.01, 10.0)
+    assert p[0] == p[1] == pytest.approx(2 * scipy_stats.t.sf(2.0, 10))
+
+
+def test_probability_of_improvement_interval_is_a_stratified_bootstrap():
+    a, b = np.array([0.7, 0.8, 0.75, 0.6]), np.array([0.65, 0.7, 0.72])
+    low, high = stats.probability_of_improvement_ci([a, b], [1, -1], reps=500, seed=3)
+    rng = np.random.default_rng(3)  # by hand: each configuration resampled on its own
+    pa, pb = a[rng.integers(0, 4, (500, 4))], b[rng.integers(0, 3, (500, 3))]
+    diff = pa[:, :, None] - pb[:, None, :]
+    values = ((diff > 0) + 0.5 * (diff == 0)).mean(axis=(1, 2))
+    assert (low, high) == pytest.approx(tuple(np.quantile(values, [0.025, 0.975])))
+    assert low <= stats.probability_of_improvement([a, b], [1, -1]) <= high
+    separated = stats.probability_of_improvement_ci([a + 1, b], [1, -1])
+    assert separated == (1.0, 1.0)
+    assert all(math.isnan(end) for end in stats.probability_of_improvement_ci([a, b[:2]], [1, -1]))
+
+
+def test_pooled_std_by_hand():
+    a, b, one = np.array([1.0, 2.0, 3.0]), np.array([0.0, 4.0]), np.array([9.0])
+    # (2 * 1 + 1 * 8) / (2 + 1) = 10 / 3; the one-seed configuration adds nothing
+    assert stats.pooled_std([a, b, one]) == pytest.approx(math.sqrt(10 / 3))
+    assert math.isnan(stats.pooled_std([one]))
 
 
 def test_seeds_without_spread_decide():

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aorbench.errors import AorError, cli_entry
 from benchmarks.reporting import stats
 from benchmarks.reporting.claims import ACCURACY_SEED_STD, NON_INFERIORITY_MARGIN
 from benchmarks.reporting.stats import Direction
@@ -247,12 +248,15 @@ def table(cells: Sequence[Cell], effects: Sequence[float] = EFFECTS) -> str:
     return "\n".join(lines) + "\n"
 
 
+@cli_entry
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks.reporting.calibration", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--draws", type=int, default=DRAWS, help=f"simulated experiments per cell (default {DRAWS})")
     args = parser.parse_args(argv)
+    if args.draws < 100:
+        raise AorError(f"--draws must be at least 100 (got {args.draws}): fewer cannot estimate a 5% rate")
     cells = calibrate(args.draws)
     sys.stdout.write(
         f"Seeds normal with std {SIGMA:g} (pooled over the stored runs); {args.draws} draws per cell; error limit "
