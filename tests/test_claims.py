@@ -463,3 +463,27 @@ def test_budget_fraction_of_a_stored_run():
     paper = {"method": {"variant_overrides": {}}, "method_config": config_to_dict(td3_vtm.Config())}
     assert budget_fraction("td3_vtm", paper) == pytest.approx(1.0)
     assert budget_fraction("random", paper) is None
+
+
+def test_an_equivalence_claim_is_judged_by_tost():
+    """A = B within a declared 0.03: seeds 0.005 apart with a spread of 0.01 are equivalent (90%
+    interval inside +-0.03); seeds 0.1 apart are shown to differ (interval wholly beyond +0.03)."""
+    from benchmarks.reporting.claims import TD3_VTM, UNIFORM, Claim, equivalent
+
+    level = Claim(
+        "level",
+        "TD3-VTM Fig. 9",
+        "uniform replay is level with TD3-VTM",
+        (equivalent(TD3_VTM, UNIFORM, 0.03, "a test margin"),),
+    )
+    near = runs_table({("td3_vtm", "ours"): SEEDS_HIGH, ("td3_vtm", "uniform"): [v - 0.005 for v in SEEDS_HIGH[::-1]]})
+    (result,) = evaluate_claims(ResultTables.from_long(near, no_curves()), [level])
+    primary = next(r for r in result.comparisons if r.primary)
+    assert primary.estimate.value == pytest.approx(0.005)
+    assert result.verdict is Verdict.HOLDS and primary.comparison.margin_why == "a test margin"
+    assert np.isnan(primary.detectable) and primary.seeds_needed == ()  # TOST's power is not Welch's
+    far = runs_table({("td3_vtm", "ours"): SEEDS_HIGH, ("td3_vtm", "uniform"): SEEDS_LOW})
+    (result,) = evaluate_claims(ResultTables.from_long(far, no_curves()), [level])
+    assert result.verdict is Verdict.FAILS
+    with pytest.raises(ValueError, match="positive"):
+        equivalent(TD3_VTM, UNIFORM, 0.0, "")

@@ -755,10 +755,10 @@ def _design_power(
     """(MDE, seeds per declared effect) of one design, every configuration with std ``pooled``."""
     if not math.isfinite(pooled) or min(counts) < 2:
         return math.nan, ()
+    if direction is Direction.EQUIVALENT:  # TOST's power is not the two-sided test's: none shown
+        return math.nan, ()
     stds = [pooled] * len(counts)
-    mde = math.nan
-    if direction is not Direction.EQUIVALENT:
-        mde = stats.minimum_detectable_effect(stds, list(counts), list(weights), stats.ALPHA)
+    mde = stats.minimum_detectable_effect(stds, list(counts), list(weights), stats.ALPHA)
     return mde, tuple((effect, stats.seeds_to_detect(effect, stds, list(weights), stats.ALPHA)) for effect in effects)
 
 
