@@ -44,7 +44,11 @@ def test_findings_are_computed_from_the_runs():
         "left arm, mean accuracy over k = 1..3: 1 of 2 learned planners beat uniform random moves (Welch's test "
         "of the difference, Holm-adjusted across the 2 planners: TD3-VTM)"
     )
-    assert f"{difference.value:+.3f} (97.5% CI [{difference.ci_low:.3f}, {difference.ci_high:.3f}], " in lines[0]
+    ci = f"[{difference.ci_low:.3f}, {difference.ci_high:.3f}]"
+    assert (
+        f"{difference.value:+.3f} (95% CI {ci} simultaneous over the 2 it was picked from: Bonferroni, each at 97.5%)"
+        in lines[0]
+    )
     assert "biased upward by the pick" in lines[0]
     assert "the highest of 4 configurations is TD3-VTM with 0.810" in lines[1] and "oracle's 0.960" in lines[1]
     assert "3 random moves add +0.300" in lines[2]

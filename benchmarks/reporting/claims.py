@@ -65,8 +65,8 @@ suite can train (about 200 seeds per configuration to show A >= B at A = B); at 
 10 seeds show it about half the time (0.49 simulated by :mod:`benchmarks.reporting.calibration`,
 0.22 at 5 seeds, 0.10 at 3)."""
 NON_INFERIORITY_WHY = (
-    f"{NON_INFERIORITY_MARGIN:g} accuracy: about one seed-to-seed std of the mean accuracy over k = 1..T "
-    f"({ACCURACY_SEED_STD:g}, pooled over the stored synth paper and why-studies runs of the learned planners)"
+    f"about one seed-to-seed std of the mean accuracy over k = 1..T: {ACCURACY_SEED_STD:g}, pooled over the "
+    "stored synth paper and why-studies runs of the learned planners"
 )
 """The justification every accuracy non-inferiority comparison carries into the claims table."""
 DECLARED_EFFECTS = (0.03, 0.05)
@@ -626,7 +626,7 @@ class ComparisonResult:
     @property
     def one_seed(self) -> bool:
         """Whether a configuration has a single seed: its numbers are descriptive, never a verdict."""
-        return bool(self.seeds) and min(self.seeds) < 2
+        return self.estimate is not None and min(self.seeds) < 2
 
 
 @dataclass(frozen=True)

@@ -166,7 +166,10 @@ def _difference(a: np.ndarray, b: np.ndarray, among: int = 1) -> str:
     ci = interval(estimate.ci_low, estimate.ci_high)
     if among == 1:
         return f"{estimate.value:+.3f} (95% CI {ci})"
-    return f"{estimate.value:+.3f} ({confidence:.1%} CI {ci}, simultaneous over the {among} it was picked from)"
+    return (
+        f"{estimate.value:+.3f} (95% CI {ci} simultaneous over the {among} it was picked from: Bonferroni, each at "
+        f"{confidence:.1%})"
+    )
 
 
 def beating_random(learned: Sequence[Measured], random: Measured) -> list[bool]:
@@ -208,8 +211,8 @@ def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[
                 f"{where}: {len(beating)} of {len(learned)} learned planners beat uniform random moves (Welch's test "
                 f"of the difference, Holm-adjusted across the {len(learned)} planners{named}{untested}); the highest "
                 f"mean, {best.entry.label}, scores {best.values.mean():.3f} against random's "
-                f"{random.values.mean():.3f}: {_difference(best.values, random.values, len(learned))} (picked on "
-                "these runs: the estimate is biased upward by the pick)."
+                f"{random.values.mean():.3f}: {_difference(best.values, random.values, len(learned))}; picked on "
+                "these runs, so the estimate is biased upward by the pick."
             )
         honest = [m for m in every if not m.entry.cheats]
         oracle = next((m for m in every if m.entry.cheats), None)
