@@ -61,7 +61,7 @@ NON_INFERIORITY_MARGIN = 0.03
 """How much lower mean accuracy (absolute) "A >= B" tolerates: 0.03, about one seed-to-seed std
 (:data:`ACCURACY_SEED_STD` = 0.033, rounded down to the smaller declared effect size). A margin
 of a third of that std (the 0.01 used before) made non-inferiority unreachable at any budget the
-suite can train (about 200 seeds per configuration to show A >= B at A = B); at 0.03 and A = B,
+suite can train (172 seeds per configuration to show A >= B at A = B with 80% power); at 0.03 and A = B,
 10 seeds show it about half the time (0.49 simulated by :mod:`benchmarks.reporting.calibration`,
 0.22 at 5 seeds, 0.10 at 3)."""
 NON_INFERIORITY_WHY = (
