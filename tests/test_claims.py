@@ -295,7 +295,12 @@ def test_one_seed_sizes_no_experiment():
     result = evaluate("td3-fig9", runs_table({("td3_vtm", "ours"): [0.61], ("td3_vtm", "uniform"): [0.60]}))
     assert all(r.verdict is Verdict.INCONCLUSIVE for r in result.comparisons)
     shown = tables.claims_details([result]).display
-    assert set(shown["seeds"]) == {"1 vs 1"} and set(shown["seeds to detect"]) == {tables.MISSING}
+    assert set(shown["seeds"]) == {"1 vs 1"} and set(shown["seeds for declared effects"]) == {tables.MISSING}
+    assert set(shown["MDE (80%)"]) == {tables.MISSING}
+    assert all(text.endswith("(descriptive, 1 seed)") for text in shown["effect"])
+    assert all(text.endswith("(descriptive, 1 seed)") for text in shown["P(improvement)"])
+    summary = tables.claims_summary([result]).display
+    assert "descriptive, 1 seed" in summary["why"].iloc[0]
 
 
 def test_probability_of_improvement_beside_each_effect():
