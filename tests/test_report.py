@@ -466,7 +466,8 @@ def test_the_report_opens_with_its_summary(stored):
     oracle = evaluation(0.90, 0.02, 0).query("k == @HORIZON")["accuracy"].iloc[0]
     best = np.mean([evaluation(0.62, 0.04, s).query("k == @HORIZON")["accuracy"].iloc[0] for s in range(3)])
     assert f"TD3-VTM with {best:.3f}" in summary and f"oracle's {oracle:.3f}" in summary
-    assert "95% CI" in summary and "Claims (per claim and arm)" in summary
+    # the oracle has one seed: its gap is a descriptive number, not an interval
+    assert "(descriptive, 1 seed) below the oracle's" in summary and "Claims (per claim and arm)" in summary
 
 
 def test_thesis_claims_and_the_sb3_validation_join_the_main_report(stored):
