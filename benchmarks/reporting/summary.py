@@ -18,11 +18,9 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import matplotlib
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
 
 from benchmarks import catalog, results
 from benchmarks.report import Block, FigureBlock, Heading, Items, TableBlock, Text
@@ -246,40 +244,9 @@ def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[
 
 
 def headline_figure(panels: Sequence[figures.Panel]) -> Figure:
-    """Accuracy against k, one wide panel per arm: every line's mean with a light CI band, the
-    cheating oracle dashed grey, the legend beside the axes where it hides no line."""
-    with matplotlib.rc_context(figures.STYLE):
-        figure = Figure(figsize=(9.0, 4.2 * len(panels)), layout="constrained")
-        axes = figure.subplots(len(panels), 1, squeeze=False)[:, 0]
-        for axis, panel in zip(axes, panels, strict=True):
-            index = 0
-            for line in panel.lines:
-                b = line.band
-                if line.cheats:
-                    color, style, marker = figures.CHEAT_COLOR, "--", None
-                else:
-                    color = figures.COLORS[index % len(figures.COLORS)]
-                    style = ("-", "-.", ":")[(index // len(figures.COLORS)) % 3]  # dashed is the oracle's
-                    marker = figures.MARKERS[index % len(figures.MARKERS)]
-                    index += 1
-                axis.plot(
-                    b.x,
-                    b.mean,
-                    color=color,
-                    linestyle=style,
-                    marker=marker,
-                    markersize=4,
-                    linewidth=1.8,
-                    label=f"{line.label} (n={b.n_seeds})",
-                )
-                if b.n_seeds > 1:
-                    axis.fill_between(b.x, b.ci_low, b.ci_high, color=color, alpha=0.12, linewidth=0)
-            axis.set_title(panel.title)
-            axis.set_xlabel("planned moves k (k = 0: the first view alone)")
-            axis.set_ylabel("recognition accuracy")
-            axis.xaxis.set_major_locator(MaxNLocator(integer=True))
-            axis.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    return figure
+    """Accuracy against k, one wide panel per arm (:func:`figures.headline_figure`): learned
+    planners solid, blind baselines dashed, bounds dotted, each line its own colour."""
+    return figures.headline_figure(panels, figures.line_kinds(HEADLINE))
 
 
 def _span(low: object, high: object) -> str:
