@@ -8,15 +8,17 @@ views and T apply to every method; a stopped episode keeps its frozen belief.
 
 from __future__ import annotations
 
+import abc
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import pandas as pd
 import torch
 
-from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
+from aorbench.env import DEFAULT_LOG_FLOOR, EnvConfig, ViewpointPlanningVecEnv, entropy, fuse, nearest_frames
 from aorbench.policy import Policy
 from aorbench.tracks import TrackSet
 
@@ -137,6 +139,92 @@ def env_config_for(policy: Policy, config: EvalConfig) -> EnvConfig:
     )
 
 
+class FusionCeiling(Policy):
+    """A label-free reference level, not a planner: after k >= 1 moves it fuses a set of views of
+    the start's track that no policy of the protocol could be sure to reach (every frame of the
+    track, or k + 1 views spread evenly over it), chosen without reading the label.
+
+    :func:`evaluate` scores it under the same starting views, per-k table and revisit rule as a
+    policy: at k = 0 it recognises from the start view alone (every method's k = 0); from k = 1 on
+    it fuses :meth:`views` of the start's track, from a uniform prior, in the order given. Under
+    ``revisits="no_evidence"`` a frame that appears twice in the views is fused once. The protocol's
+    ``threshold`` does not apply (nothing moves), nor do ``boundary`` or ``state`` (no move is
+    made and no observation is read). It makes no moves: :meth:`act` raises.
+    """
+
+    ceiling: ClassVar[bool] = True
+
+    def act(self, obs: torch.Tensor, env: Any, generator: torch.Generator) -> torch.Tensor:
+        raise TypeError(f"{type(self).__name__} is a fusion ceiling: it makes no moves (evaluate() scores it)")
+
+    @abc.abstractmethod
+    def views(self, tracks: TrackSet, track: torch.Tensor, k: int) -> torch.Tensor:
+        """(N, V) flat frame indices fused after k moves for each track index in ``track`` (N,);
+        -1 pads rows with fewer views."""
+
+
+def fuse_views(tracks: TrackSet, views: torch.Tensor, revisits: str, log_floor: float = DEFAULT_LOG_FLOOR):
+    """Fuse (N, V) flat frame indices (-1: none) from a uniform prior, column by column as the
+    environment fuses moves (:func:`aorbench.env.fuse`); ``revisits="no_evidence"`` fuses a frame
+    repeated in a row once. Returns the fused (N, M) log belief and belief."""
+    n = views.shape[0]
+    log_belief = torch.zeros(n, tracks.n_classes)
+    belief = torch.full((n, tracks.n_classes), 1.0 / tracks.n_classes)
+    for column in range(views.shape[1]):
+        frames = views[:, column]
+        present = frames >= 0
+        if revisits == "no_evidence" and column > 0:
+            present = present & ~(views[:, :column] == frames[:, None]).any(dim=1)
+        evidence = torch.where(present[:, None], tracks.log_beliefs[frames.clamp_min(0)], 0.0)
+        fused_log, fused, _ = fuse(log_belief, evidence, log_floor)
+        log_belief = torch.where(present[:, None], fused_log, log_belief)
+        belief = torch.where(present[:, None], fused, belief)
+    return log_belief, belief
+
+
+def _evaluate_ceiling(ceiling: FusionCeiling, tracks: TrackSet, config: EvalConfig, starts: torch.Tensor) -> Evaluation:
+    """The per-start outcomes of a fusion ceiling: the start view at k = 0, then its views."""
+    env_config = env_config_for(ceiling, config)
+    log_floor = math.log(env_config.belief_floor)
+    start_track = tracks.frame_track[starts]
+    labels = tracks.track_label[start_track]
+    correct = np.zeros((starts.numel(), config.horizon + 1), dtype=bool)
+    entropies = np.zeros((starts.numel(), config.horizon + 1), dtype=np.float32)
+    log_belief, belief = fuse_views(tracks, starts[:, None], config.revisits, log_floor)
+    correct[:, 0] = (log_belief.argmax(-1) == labels).numpy()
+    entropies[:, 0] = entropy(log_belief, belief).numpy()
+    every_track = torch.arange(tracks.n_tracks)
+    previous = None
+    for k in range(1, config.horizon + 1):
+        # The views depend on the track alone: fuse once per track (once for all k where they do
+        # not change with k), then read each start's.
+        views = ceiling.views(tracks, every_track, k)
+        if previous is None or not torch.equal(views, previous):
+            log_belief, belief = fuse_views(tracks, views, config.revisits, log_floor)
+            previous = views
+        correct[:, k] = (log_belief.argmax(-1) == tracks.track_label).numpy()[start_track.numpy()]
+        entropies[:, k] = entropy(log_belief, belief).numpy()[start_track.numpy()]
+    return Evaluation(correct=correct, entropy=entropies, start_frames=starts.numpy())
+
+
+def every_frame_views(tracks: TrackSet, track: torch.Tensor) -> torch.Tensor:
+    """(N, L) every frame of each track, in position order; -1 pads shorter tracks (L: the longest)."""
+    lengths = tracks.track_length[track]
+    offsets = torch.arange(int(lengths.max()) if track.numel() else 0)
+    frames = tracks.track_start[track][:, None] + offsets[None, :]
+    return torch.where(offsets[None, :] < lengths[:, None], frames, -1)
+
+
+def even_sweep_views(tracks: TrackSet, track: torch.Tensor, k: int) -> torch.Tensor:
+    """(N, k + 1) the frames nearest to k + 1 positions spread evenly over each track's range,
+    its lowest position to its highest: low + i (high - low) / k, i = 0..k."""
+    low, high = tracks.track_min[track], tracks.track_max[track]
+    share = torch.arange(k + 1, dtype=torch.float64) / k
+    targets = low[:, None] + share[None, :] * (high - low)[:, None]
+    rows = track[:, None].expand_as(targets)
+    return nearest_frames(tracks, rows.reshape(-1), targets.reshape(-1)).reshape(targets.shape)
+
+
 Observer = Callable[[int, ViewpointPlanningVecEnv, slice], None]
 """``observer(k, env, rows)``: called after the reset (k = 0) and after every move k = 1..T of each
 batch, with the batch's environment and its rows among the starts (as SB3's
@@ -158,6 +246,8 @@ def evaluate(
     ``observer`` sees every step (the figures' example tracks and the data set summary use it).
     """
     starts = (start_frames(tracks, config) if starts is None else starts).repeat(config.repeats)  # repeats passes
+    if isinstance(policy, FusionCeiling):
+        return _evaluate_ceiling(policy, tracks, config, starts)
     env_config = env_config_for(policy, config)
     generator = torch.Generator().manual_seed(config.seed)
     correct = np.zeros((starts.numel(), config.horizon + 1), dtype=bool)

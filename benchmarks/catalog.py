@@ -21,7 +21,7 @@ import logging
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import methods
 from aorbench.config import replace_checked
@@ -145,6 +145,66 @@ class OracleConfig:
             raise ValueError(f"n_candidates must be >= 2, got {self.n_candidates}")
 
 
+@dataclass(frozen=True)
+class ConstantConfig:
+    """One member of the blind family: the same move at every step."""
+
+    move: float = 128.0
+    """Joint units (512 = 45 degrees); the default is a member of the family's grid, nothing more."""
+
+
+@dataclass(frozen=True)
+class BestBlindConfig:
+    """The best blind policy of a setting: the member of :func:`baselines.blind_family` with the
+    highest score on the VALIDATION split under the run's protocol (starts, revisits, track ends:
+    the setting's), then scored on the test split like every run. Its training record holds one
+    row per member (``member``: :func:`baselines.member_name` reads the code; ``val_accuracy``,
+    ``val_mean_accuracy``; ``chosen``: 1 for the pick). Not in any paper: the suite's yardstick for
+    "purposeful beats blind", read beside the papers' uniform random (which their claims keep).
+
+    Its runs evaluate one pass over the starting views (``repeats`` = 1, in validation and on the
+    test split), not the 20 of the random baselines: 20 passes of each of the 37 members would cost
+    20 times as much for the 32 deterministic ones, and one pass over the quick profile's 2,000
+    starts already bounds a random member's sampling error near 0.01."""
+
+    grid_step: int = 32
+    """Spacing of the constant moves over [-512, 512] (``baselines.GRID_STEP`` says why 32)."""
+    selection_metric: Literal["val_accuracy", "val_mean_accuracy"] = "val_accuracy"
+    """What the pick maximises: validation accuracy at k = T (what the why-studies compare), or
+    its mean over k = 1..T."""
+
+    def __post_init__(self) -> None:
+        if self.grid_step < 1:
+            raise ValueError(f"grid_step must be >= 1, got {self.grid_step}")
+        if self.selection_metric not in ("val_accuracy", "val_mean_accuracy"):
+            raise ValueError(f"selection_metric must be val_accuracy or val_mean_accuracy: {self.selection_metric!r}")
+
+
+def _best_blind_env(config: BestBlindConfig) -> Any:
+    """A training environment only so the harness hands ``train`` its validation scorer (the run's
+    ``eval.validate_every`` > 0, set by the entry); nothing steps it."""
+    from aorbench.env import EnvConfig
+
+    return methods.TrainingEnv(EnvConfig())
+
+
+def train_best_blind(env: Any, config: BestBlindConfig, seed: int, record: TrainingRecord) -> Policy:
+    """Score every member on the validation split (``record.validator``), log each, return the pick."""
+    import baselines
+
+    if record.validator is None:
+        raise ConfigError("best_blind picks on the validation split: it needs eval.validate_every > 0")
+    scores, rows = {}, []
+    for index, code in enumerate(baselines.member_codes(config.grid_step)):
+        row = {name: float(value) for name, value in record.validator(baselines.make_member(code)).items()}
+        scores[code] = row[config.selection_metric]
+        rows.append((index, code, row))
+    chosen = baselines.choose_blind(scores)
+    for index, code, row in rows:
+        record.log(index, member=code, chosen=float(code == chosen), **row)
+    return baselines.make_member(chosen)
+
+
 #: E-TRPO (sec. V-C) repeats its random strategy 20 times and reports the average.
 RANDOM_REPEATS = {"repeats": 20}
 
@@ -156,8 +216,10 @@ def _baseline(
     paper: str,
     cheats: bool = False,
     eval_overrides: dict[str, Any] | None = None,
+    train: Callable[..., Policy] | None = None,
+    training_env: Callable[[Any], Any] | None = None,
 ) -> MethodEntry:
-    def train(env: Any, config: Any, seed: int, record: TrainingRecord) -> Policy:
+    def make_only(env: Any, config: Any, seed: int, record: TrainingRecord) -> Policy:
         return make(config)
 
     return MethodEntry(
@@ -167,8 +229,8 @@ def _baseline(
         variants={BASELINE_VARIANT: {}},
         default_variant=BASELINE_VARIANT,
         profile_budgets={},
-        train=train,
-        training_env=None,
+        train=train or make_only,
+        training_env=training_env,
         paper=paper,
         baseline=True,
         cheats=cheats,
@@ -218,11 +280,51 @@ def _baselines() -> dict[str, MethodEntry]:
             "CHEATS: greedy one-step lookahead on the true label (an upper bound)",
             cheats=True,
         ),
+        _baseline(
+            "constant",
+            lambda c: baselines.Constant(move=c.move),
+            ConstantConfig,
+            "the same move at every step (a member of the blind family; --set constant.move=M)",
+        ),
+        _baseline(
+            "best_blind",
+            lambda c: None,
+            BestBlindConfig,
+            "the blind policy (constant moves on a 32-unit grid, sequential, random) best on the validation split",
+            eval_overrides={"validate_every": 1},  # one pass (BestBlindConfig says why)
+            train=train_best_blind,
+            training_env=_best_blind_env,
+        ),
+        _baseline(
+            "every_frame",
+            lambda c: baselines.EveryFrame(),
+            NoParameters,
+            "label-free ceiling: fusing every frame of the start's track",
+        ),
+        _baseline(
+            "even_sweep",
+            lambda c: baselines.EvenSweep(),
+            NoParameters,
+            "label-free ceiling: fusing k + 1 views spread evenly over the start's track",
+        ),
     ]
     return {entry.name: entry for entry in entries}
 
 
-BASELINE_NAMES = ("single_view", "random", "random_discrete", "random_full_move", "sequential", "oracle")
+BASELINE_NAMES = (
+    "single_view",
+    "random",
+    "random_discrete",
+    "random_full_move",
+    "sequential",
+    "oracle",
+    "constant",
+    "best_blind",
+    "every_frame",
+    "even_sweep",
+)
+LABEL_FREE_CEILINGS = ("every_frame", "even_sweep")
+"""Baselines that are reference levels, not planners (no moves; they read no label)."""
 
 
 @functools.cache
