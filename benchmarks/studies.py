@@ -118,14 +118,21 @@ WHY_METHODS = (
     ("dql", None, "DQL"),
 )
 #: The bounds each planner is read against: uniform random (the papers' blind baseline, the
-#: verdicts' reference), random full moves (the strongest blind baseline measured here: on synth
-#: it beats uniform random, so "beats random" alone would flatter a planner that only learned to
-#: move far) and the cheating oracle.
+#: verdicts' reference), random full moves, the best blind policy (the member of the blind family
+#: best on the validation split under the same setting: the strongest blind yardstick, so "beats
+#: random" alone cannot flatter a planner that only learned one good move), the label-free
+#: ceilings (fusing every frame of the track; an even sweep of T + 1 views) and the cheating oracle.
 WHY_BOUNDS = (
     ("random", None, "Random"),
     ("random_full_move", None, "Random full move"),
+    ("best_blind", None, "Best blind (validation)"),
+    ("every_frame", None, "Every frame (label-free ceiling)"),
+    ("even_sweep", None, "Even sweep (label-free ceiling)"),
     ("oracle", None, "Oracle (cheats)"),
 )
+#: Training-curve columns the why-studies read: the validation accuracy each pick is made on, and
+#: the member the best blind policy chose (``baselines.member_name`` reads its code).
+WHY_CURVE_METRICS = ("val_accuracy", "member", "chosen")
 #: Baselines the papers' comparison claims name besides random (cheap: nothing to train), so
 #: each claim can be judged under each setting.
 WHY_CLAIM_BASELINES = (
@@ -322,6 +329,9 @@ STUDIES: dict[str, Study] = {
                 Entry("random_discrete", None, "Random (discrete)"),
                 Entry("random_full_move", None, "Random full move (+-512)"),
                 Entry("sequential", None, "Sequential"),
+                Entry("best_blind", None, "Best blind (validation)"),
+                Entry("every_frame", None, "Every frame (label-free ceiling)"),
+                Entry("even_sweep", None, "Even sweep (label-free ceiling)"),
                 Entry("oracle", None, "Oracle (cheats)"),
             ),
             open_to_new_methods=True,

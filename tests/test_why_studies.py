@@ -95,9 +95,10 @@ def test_the_studies_are_listed_and_share_runs():
         assert name in listing
     protocol = resolve(get_study("protocol"))
     pairs = {(entry.method, entry.variant) for entry in protocol}
-    # 4 planners and 6 baselines under 5 settings; TD3-VTM's and PPO-DE's train-T12 runs are their
-    # common ones, and so are the baselines' (they train nothing).
-    assert len(protocol) == 50 and len(pairs) == 50 - 2 - 6
+    # 4 planners and 9 baselines (3 blind, 2 label-free ceilings, the oracle, 3 the claims name) under
+    # 5 settings; TD3-VTM's and PPO-DE's train-T12 runs are their common ones, and so are the
+    # baselines' (they train nothing).
+    assert len(protocol) == 65 and len(pairs) == 65 - 2 - 9
     groups = {entry.group for entry in protocol}
     assert len(groups) == 5
 
@@ -108,6 +109,7 @@ def smoke_results(tmp_path_factory, small_synth):
     folder = tmp_path_factory.mktemp("why")
     data = [item for key, value in SMALL_SYNTH.items() for item in ("--set", f"data.{key}={value}")]
     argv = ["--only", *WHY_STUDIES, "--profile", "smoke", "--dataset", "synth", *data]
+    argv += ["--set", "eval.validate_every=1"]  # validation curves: the why-studies pick on them
     argv += ["--results", str(folder / "results"), "--report-dir", str(folder / "report"), "--workers", "2"]
     assert replicate.main(argv) == 0
     return folder
@@ -126,15 +128,25 @@ def test_smoke_of_each_study(smoke_results):
 
 
 # The report's section ---------------------------------------------------------------------------------
-def _runs(rows: dict[tuple[str, str], list[float]], horizon: int = 2) -> ResultTables:
-    """Runs whose accuracy is the given per-seed value at every k = 0..horizon."""
+def _runs(
+    rows: dict[tuple[str, str], list[float]], horizon: int = 2, validation: dict | None = None
+) -> ResultTables:
+    """Runs whose accuracy is the given per-seed value at every k = 0..horizon, and validation
+    curves (``val_accuracy`` at one step) of the runs ``validation`` names."""
     records = [
         {"method": method, "variant": variant, "arm": "left", "seed": seed, "k": k, "accuracy": value, "entropy": 1.0}
         for (method, variant), values in rows.items()
         for seed, value in enumerate(values)
         for k in range(horizon + 1)
     ]
-    return ResultTables(pd.DataFrame(records), {})
+    curves = {
+        (method, variant, "left"): {
+            seed: pd.DataFrame({"val_accuracy": [value]}, index=pd.Index([10], name="step"))
+            for seed, value in enumerate(values)
+        }
+        for (method, variant), values in (validation or {}).items()
+    }
+    return ResultTables(pd.DataFrame(records), curves)
 
 
 HAND = {
@@ -144,6 +156,9 @@ HAND = {
     ("dql", "original"): [0.45, 0.45, 0.45],
     ("random", "default"): [0.7, 0.7, 0.7],
     ("oracle", "default"): [0.9, 0.9, 0.9],
+    ("best_blind", "default"): [0.75, 0.75, 0.75],
+    ("every_frame", "default"): [0.8, 0.8, 0.8],
+    ("even_sweep", "default"): [0.85, 0.85, 0.85],
     ("td3_vtm", "ours@first-frame"): [0.8, 0.8, 0.8],
     ("ppo_de", "full@first-frame"): [0.5, 0.5, 0.5],
     ("etrpo", "e-trpo@first-frame"): [0.5, 0.5, 0.5],
@@ -151,22 +166,56 @@ HAND = {
     ("random", "default@first-frame"): [0.6, 0.6, 0.6],
     ("random_full_move", "default"): [0.64, 0.66, 0.68],
     ("oracle", "default@first-frame"): [1.0, 1.0, 1.0],
+    ("every_frame", "default@first-frame"): [0.9, 0.9, 0.9],
+    ("even_sweep", "default@first-frame"): [0.7, 0.7, 0.7],
+}
+#: Validation scores: TD3-VTM best under both settings; E-TRPO first-frame best on TEST among the
+#: rest but not on validation; DQL's common run has no validation curve (it cannot be picked).
+HAND_VALIDATION = {
+    ("td3_vtm", "ours"): [0.7, 0.7, 0.7],
+    ("ppo_de", "full"): [0.6, 0.6, 0.6],
+    ("etrpo", "e-trpo"): [0.5, 0.5, 0.5],
+    ("td3_vtm", "ours@first-frame"): [0.9, 0.9, 0.9],
+    ("ppo_de", "full@first-frame"): [0.6, 0.6, 0.6],
+    ("etrpo", "e-trpo@first-frame"): [0.4, 0.4, 0.4],
+    ("dql", "original@first-frame"): [0.4, 0.4, 0.4],
 }
 
 
+def hand_tables() -> ResultTables:
+    tables = _runs(HAND, validation=HAND_VALIDATION)
+    # The best blind policy's record: member rows, the chosen one flagged (constant +160, val 0.74).
+    record = pd.DataFrame(
+        {"member": [128.0, 160.0, 2001.0], "chosen": [0.0, 1.0, 0.0], "val_accuracy": [0.7, 0.74, 0.6]},
+        index=pd.Index([0, 1, 2], name="step"),
+    )
+    tables.curves[("best_blind", "default", "left")] = {seed: record for seed in range(3)}
+    return tables
+
+
 def test_best_planner_per_setting_and_overall_by_hand():
-    tables = _runs(HAND)
+    tables = hand_tables()
     _, per_setting = why.best_per_setting(tables)
     by_setting = {item["setting"]: item for item in per_setting}
     common = by_setting["common protocol"]
     assert common["best learned"] == "TD3-VTM" and common["accuracy"] == pytest.approx(0.6)
-    assert common["difference"] == pytest.approx(-0.1) and common["gap_closed"] == pytest.approx(-0.5)
+    assert common["validation"] == pytest.approx(0.7) and common["candidates"] == 4
+    assert common["confidence"] == pytest.approx(1 - 0.05 / 4)  # Bonferroni over the 4 planners compared
+    # The gap closed runs to the better label-free ceiling (the even sweep, 0.85), not the oracle (0.9).
+    assert common["ceiling_label"] == "Even sweep (label-free ceiling)" and common["ceiling"] == pytest.approx(0.85)
+    assert common["difference"] == pytest.approx(-0.1) and common["gap_closed"] == pytest.approx(-0.1 / 0.15)
+    assert common["best_blind"] == pytest.approx(0.75) and common["best_blind_difference"] == pytest.approx(-0.15)
+    assert common["best_blind_members"] == "constant +160 (3/3 seeds)"
+    assert common["best_blind_validation"] == pytest.approx(0.74)
     first = by_setting["first frame of each track"]
-    assert first["difference"] == pytest.approx(0.2)
-    assert first["gap_closed"] == pytest.approx(0.5)  # (0.8 - 0.6) / (1.0 - 0.6)
+    assert first["best learned"] == "TD3-VTM" and first["difference"] == pytest.approx(0.2)
+    assert first["ceiling_label"] == "Every frame (label-free ceiling)"
+    assert first["gap_closed"] == pytest.approx(0.2 / 0.3)  # (0.8 - 0.6) / (0.9 - 0.6)
+    assert first["best_blind_verdict"] == "not run"  # no best_blind@first-frame run stored
     assert first["verdict"] == "inconclusive (one seed)" or first["ci_low"] > 0  # no spread: a point CI
     # train-T12 reads TD3-VTM's and PPO-DE's common runs: they are listed, but counted once overall.
-    assert by_setting["trained on T = 12"]["best learned"] == "TD3-VTM"
+    t12 = by_setting["trained on T = 12"]
+    assert t12["best learned"] == "TD3-VTM" and t12["candidates"] == 2
     _, overall = why.best_overall(tables)
     (best,) = overall
     assert (best["best learned"], best["setting"]) == ("TD3-VTM", "first frame of each track")
@@ -176,16 +225,28 @@ def test_best_planner_per_setting_and_overall_by_hand():
     # Random full moves were run under the common protocol only: first-frame's pick has no rival there.
     assert best["full_move_verdict"] == "not run" and math.isnan(best["full_move_difference"])
     assert common["full_move"] == pytest.approx(0.66) and common["full_move_difference"] == pytest.approx(-0.06)
-    # Welch: standard error sqrt(2 * 0.0004 / 3) = 0.016330 with 4 degrees of freedom, t_{0.975, 4} = 2.776445.
-    assert common["full_move_ci_high"] == pytest.approx(-0.06 + 0.045339, abs=1e-6)
-    assert common["full_move_verdict"] == "trails full moves"
+    # Welch: standard error sqrt(2 * 0.0004 / 3) = 0.016330 with 4 degrees of freedom, at the
+    # Bonferroni level for 4: t_{1 - 0.05 / 8, 4} = 4.314656.
+    assert common["full_move_ci_high"] == pytest.approx(-0.06 + 4.314656 * 0.016330, abs=1e-5)
+    assert common["full_move_verdict"] == "inconclusive"
+
+
+def test_the_pick_is_made_on_validation_not_on_test():
+    """Under first-frame, PPO-DE, E-TRPO and DQL tie on test (0.5); without TD3-VTM the pick is the
+    best on validation, PPO-DE (0.6), and a planner with no validation curve is never picked."""
+    rows = {key: value for key, value in HAND.items() if key[0] != "td3_vtm"}
+    tables = _runs(rows, validation=HAND_VALIDATION)
+    by_setting = {item["setting"]: item for item in why.best_per_setting(tables)[1]}
+    assert by_setting["first frame of each track"]["best learned"] == "PPO-DE"
+    assert by_setting["common protocol"]["best learned"] == "PPO-DE"  # DQL (0.45 on test) has no curve
+    assert why.best_per_setting(_runs(HAND))[1] == []  # no validation curve at all: no pick
 
 
 def test_the_claims_matrix_reads_each_claim_under_each_setting():
     claim = next(claim for claim in CLAIMS if claim.id == "td3-fig5-ours")  # TD3-VTM > TRPO
     moved = why.claim_under(claim, SETTINGS["first-frame"])
     assert {group.resolved().variant for group in moved.groups} == {"ours@first-frame", "e-trpo@first-frame"}
-    tables = _runs(HAND)
+    tables = hand_tables()
     matrix = why.claims_matrix(tables)
     row = matrix.display.set_index("claim").loc["td3-fig5-ours"]
     assert row["first frame of each track"] == "holds"  # 0.8 against 0.5 on every seed
@@ -217,14 +278,17 @@ def test_no_why_section_without_its_runs():
 
 def test_best_planner_against_random_uses_the_welch_interval_of_the_verdicts():
     """TD3-VTM 0.58, 0.6, 0.62 against random's 0.7 on 3 seeds: difference -0.1, standard error
-    0.02 / sqrt(3) = 0.011547 with 2 degrees of freedom (random has no spread), t_{0.975, 2} = 4.302653:
-    the interval is -0.1 -+ 0.049683. (A percentile bootstrap would give about -0.1 -+ 0.016.)"""
-    tables = _runs(HAND)
+    0.02 / sqrt(3) = 0.011547 with 2 degrees of freedom (random has no spread), at the Bonferroni
+    level for the 4 planners compared: t_{1 - 0.05 / 8, 2} = (2p - 1) / sqrt(2p(1 - p)) = 8.860200
+    (p = 0.99375), so the interval is -0.1 -+ 0.102309: inconclusive after the adjustment."""
+    tables = hand_tables()
     _, per_setting = why.best_per_setting(tables)
     common = next(item for item in per_setting if item["setting"] == "common protocol")
-    assert common["ci_low"] == pytest.approx(-0.149683, abs=1e-6)
-    assert common["ci_high"] == pytest.approx(-0.050317, abs=1e-6)
-    assert common["verdict"] == "trails random"
-    one_seed = _runs({("td3_vtm", "ours"): [0.9], ("random", "default"): [0.7, 0.7]})
+    assert common["ci_low"] == pytest.approx(-0.202309, abs=1e-5)
+    assert common["ci_high"] == pytest.approx(0.002309, abs=1e-5)
+    assert common["verdict"] == "inconclusive"
+    one_seed = _runs(
+        {("td3_vtm", "ours"): [0.9], ("random", "default"): [0.7, 0.7]}, validation={("td3_vtm", "ours"): [0.5]}
+    )
     alone = next(item for item in why.best_per_setting(one_seed)[1] if item["setting"] == "common protocol")
     assert alone["verdict"] == "inconclusive (one seed)" and math.isnan(alone["ci_low"])

@@ -509,7 +509,7 @@ def report_curve_metrics() -> tuple[str, ...]:
     """The training-curve columns the report uses: those its figures draw and its claims test."""
     drawn = curve_metrics(list(studies.STUDIES.values()))
     tested = [metric for claim in CLAIMS for metric in claim.curve_metrics]
-    return tuple(dict.fromkeys([*drawn, *tested, tables.BUFFER_FILL_METRIC]))
+    return tuple(dict.fromkeys([*drawn, *tested, tables.BUFFER_FILL_METRIC, *studies.WHY_CURVE_METRICS]))
 
 
 def configuration_entries(stored: StoredResults) -> list[ResolvedEntry]:

@@ -7,13 +7,17 @@ and builds, for the report:
   the claim's verdict in each cell, by the same rules as the claims table
   (:func:`benchmarks.reporting.claims.evaluate_claims` on the claim with every configuration read under the
   setting);
-- one figure per axis: accuracy at k = T of each learned planner, random and the oracle under
-  each setting (mean over seeds, 95% t-interval);
-- per setting, the best learned planner against random: the difference at k = T with its 95% Welch t-interval,
-  and the fraction of the random-to-oracle gap it closes; and the best over every setting, whose
-  CI is widened for having been picked out of N configurations on the test split (Bonferroni:
-  level 1 - 0.05 / N), so the pick does not make it look better than it is. Both also stand
-  against random full moves (the strongest blind baseline measured), by the same statistic;
+- one figure per axis: accuracy at k = T of each learned planner, the blind baselines (random,
+  random full moves, the best blind policy), the label-free ceilings and the oracle under each
+  setting (mean over seeds, 95% t-interval);
+- per setting, the learned planner picked on the VALIDATION split (the last point of each run's
+  validation curve, ``eval.validate_every`` > 0; never the test split), and its test difference at
+  k = T to random (the papers' yardstick), to the best blind policy (the member of the blind family
+  best on validation under the same setting) and to random full moves, each a Welch t-interval at the
+  Bonferroni level 1 - 0.05 / n for the n planners the pick was made from; and the share of the gap
+  from random to the better label-free ceiling (every frame fused, or an even sweep of T + 1 views)
+  it closes. The oracle reads the label: shown, never the ceiling of a share. The best over every
+  setting is picked the same way, at the level 1 - 0.05 / N for its N configurations;
 - a short "why" text that states the measured effect of each axis and nothing it did not measure.
 
 Nothing here trains or evaluates; :func:`why_document` returns ``None`` when no run of the
@@ -166,7 +170,7 @@ def claims_matrix(tables: ResultTables) -> Table:
     )
 
 
-# Learned planners against random and the oracle ---------------------------------------------------------
+# Learned planners against the blind baselines and the ceilings ------------------------------------------
 def _difference(a: np.ndarray, b: np.ndarray, confidence: float) -> tuple[float, float, float]:
     """mean(a) - mean(b) and its Welch t-interval at ``confidence`` (NaN ends with one seed): the
     statistic of every verdict in the report (:func:`benchmarks.reporting.stats.contrast`), calibrated
@@ -185,45 +189,100 @@ def _beats(low: float, high: float, rival: str = "random") -> str:
     return "inconclusive"
 
 
-def _against_full_move(item: dict, values: np.ndarray, full_move: np.ndarray, confidence: float) -> None:
-    """Add the comparison with random full moves to ``item`` (NaN and "not run" without its runs)."""
-    if full_move.size:
-        diff, low, high = _difference(values, full_move, confidence)
-        verdict = _beats(low, high, "full moves")
-    else:
-        diff, low, high, verdict = math.nan, math.nan, math.nan, "not run"
-    item.update(
-        full_move=full_move.mean() if full_move.size else math.nan,
-        full_move_difference=diff,
-        full_move_ci_low=low,
-        full_move_ci_high=high,
-        full_move_verdict=verdict,
-    )
+def bonferroni(n_compared: int) -> float:
+    """The confidence of an interval read for the best of ``n_compared`` (level 1 - 0.05 / n)."""
+    return 1.0 - (1.0 - stats.CONFIDENCE) / max(n_compared, 1)
 
 
-def _full_move_cell(item: dict) -> str:
-    if item["full_move_verdict"] == "not run":
-        return "not run"
-    interval_text = interval(item["full_move_ci_low"], item["full_move_ci_high"])
-    return f"{number(item['full_move_difference'])} {interval_text}: {item['full_move_verdict']}"
+def judge(values: np.ndarray, rival: np.ndarray, confidence: float, name: str = "random") -> dict:
+    """``values`` against ``rival``: difference of means, its Welch interval at ``confidence`` and
+    the verdict ("beats NAME", "trails NAME", "inconclusive"); NaN and "not run" without the rival's runs."""
+    if not rival.size or not values.size:
+        return {"difference": math.nan, "ci_low": math.nan, "ci_high": math.nan, "verdict": "not run"}
+    diff, low, high = _difference(values, rival, confidence)
+    return {"difference": diff, "ci_low": low, "ci_high": high, "verdict": _beats(low, high, name)}
 
 
-def _gap_closed(best: float, random: float, oracle: float) -> float:
-    return (best - random) / (oracle - random) if oracle - random > 1e-12 else math.nan
+def pick_on_validation(rows: Sequence[dict]) -> dict | None:
+    """The row whose ``validation`` (per-seed validation accuracy at k = T) has the highest mean;
+    a tie goes to the first. Rows without validation scores cannot be picked (None if none has any).
+    The test accuracies (``values``) are never read: the pick does not peek at the test split."""
+    eligible = [row for row in rows if row["validation"].size]
+    return max(eligible, key=lambda row: row["validation"].mean()) if eligible else None
+
+
+def setting_pick(rows: Sequence[dict]) -> dict | None:
+    """Per setting: the planner picked on validation out of the ``len(rows)`` compared, and its
+    TEST difference to random (``random``) at the Bonferroni level for that many planners."""
+    best = pick_on_validation(rows)
+    if best is None:
+        return None
+    confidence = bonferroni(len(rows))
+    verdict = judge(best["values"], best["random"], confidence)
+    return {"best": best, "candidates": len(rows), "confidence": confidence, **verdict}
+
+
+def overall_pick(rows: Sequence[dict]) -> dict | None:
+    """Over every distinct run of every setting: the pick on validation, judged on the test split at
+    the Bonferroni level for the number of configurations it was picked from."""
+    return setting_pick(rows)
+
+
+def _gap_closed(best: float, random: float, ceiling: float) -> float:
+    return (best - random) / (ceiling - random) if ceiling - random > 1e-12 else math.nan
+
+
+def validation_scores(tables: ResultTables, item: Config, arm: str) -> np.ndarray:
+    """Per seed, the last ``val_accuracy`` of the run's training curve (empty where a run has none:
+    runs that logged no validation curve, ``eval.validate_every`` = 0, cannot be picked)."""
+    scores = []
+    for _, curve in sorted(tables.curves_of(item, arm).items()):
+        if "val_accuracy" in curve.columns:
+            column = curve.sort_index()["val_accuracy"].dropna()
+            if len(column):
+                scores.append(float(column.iloc[-1]))
+    return np.asarray(scores, dtype=np.float64)
+
+
+def blind_choices(tables: ResultTables, item: Config, arm: str) -> list[tuple[int, str, float]]:
+    """Per seed of a ``best_blind`` run: (seed, the member it chose, that member's validation score)."""
+    import baselines
+
+    choices = []
+    for seed, curve in sorted(tables.curves_of(item, arm).items()):
+        if {"chosen", "member", "val_accuracy"} <= set(curve.columns):
+            chosen = curve[curve["chosen"] == 1.0]
+            if len(chosen):
+                row = chosen.iloc[0]
+                choices.append((seed, baselines.member_name(float(row["member"])), float(row["val_accuracy"])))
+    return choices
+
+
+def _members_text(choices: list[tuple[int, str, float]]) -> str:
+    if not choices:
+        return "—"
+    counts: dict[str, int] = {}
+    for _, name, _ in choices:
+        counts[name] = counts.get(name, 0) + 1
+    return ", ".join(f"{name} ({count}/{len(choices)} seeds)" for name, count in counts.items())
 
 
 def planner_rows(tables: ResultTables, arm: str) -> list[dict]:
-    """Per setting of every study: each learned planner's accuracy at T against random's and the oracle's."""
+    """Per setting of every study: each learned planner's test accuracy at T and validation scores,
+    beside random's, the best blind policy's, the label-free ceilings' and the oracle's."""
     rows = []
     for setting in all_settings():
-        bounds = {label: at_horizon(tables, config(m, v, label, setting), arm) for m, v, label in WHY_BOUNDS}
-        random, full_move, oracle = bounds["Random"], bounds["Random full move"], bounds["Oracle (cheats)"]
+        bounds = {method: at_horizon(tables, config(method, v, label, setting), arm) for method, v, label in WHY_BOUNDS}
+        ceilings = {
+            label: bounds[method] for method, _, label in WHY_BOUNDS if method in catalog.LABEL_FREE_CEILINGS
+        }
+        blind = config("best_blind", None, "Best blind", setting)
         for method, variant, label in WHY_METHODS:
             if not catalog.is_available(method):
                 continue
             item = config(method, variant, label, setting)
             values = at_horizon(tables, item, arm)
-            if not values.size or not random.size:
+            if not values.size or not bounds["random"].size:
                 continue
             rows.append(
                 {
@@ -232,62 +291,115 @@ def planner_rows(tables: ResultTables, arm: str) -> list[dict]:
                     "method": label,
                     "run": (item.method, item.variant),
                     "values": values,
-                    "random": random,
-                    "full_move": full_move,
-                    "oracle": oracle,
+                    "validation": validation_scores(tables, item, arm),
+                    "random": bounds["random"],
+                    "full_move": bounds["random_full_move"],
+                    "best_blind": bounds["best_blind"],
+                    "blind_choices": blind_choices(tables, blind, arm),
+                    "ceilings": ceilings,
+                    "oracle": bounds["oracle"],
                 }
             )
     return rows
 
 
+def _best_ceiling(row: dict) -> tuple[str, float]:
+    """The label-free ceiling with the highest mean under the row's setting, and that mean."""
+    stored = {label: values.mean() for label, values in row["ceilings"].items() if values.size}
+    if not stored:
+        return "not run", math.nan
+    label = max(stored, key=stored.__getitem__)
+    return label, float(stored[label])
+
+
+def _item(pick: dict, arm: str) -> dict:
+    """The numbers of one pick: against random (the papers' yardstick), the best blind policy and
+    random full moves, all at the pick's (Bonferroni) level; the gap closed to the best label-free ceiling."""
+    best, confidence = pick["best"], pick["confidence"]
+    ceiling_label, ceiling = _best_ceiling(best)
+    blind = judge(best["values"], best["best_blind"], confidence, "best blind")
+    full = judge(best["values"], best["full_move"], confidence, "full moves")
+    return {
+        "arm": arm,
+        "setting": best["setting"].label,
+        "best learned": best["method"],
+        "candidates": pick["candidates"],
+        "confidence": confidence,
+        "validation": best["validation"].mean(),
+        "accuracy": best["values"].mean(),
+        "random": best["random"].mean(),
+        "oracle": best["oracle"].mean() if best["oracle"].size else math.nan,
+        "ceiling": ceiling,
+        "ceiling_label": ceiling_label,
+        "difference": pick["difference"],
+        "ci_low": pick["ci_low"],
+        "ci_high": pick["ci_high"],
+        "verdict": pick["verdict"],
+        "gap_closed": _gap_closed(best["values"].mean(), best["random"].mean(), ceiling),
+        "seeds": int(best["values"].size),
+        "best_blind": best["best_blind"].mean() if best["best_blind"].size else math.nan,
+        "best_blind_members": _members_text(best["blind_choices"]),
+        "best_blind_validation": (
+            float(np.mean([score for _, _, score in best["blind_choices"]])) if best["blind_choices"] else math.nan
+        ),
+        **{f"best_blind_{name}": value for name, value in blind.items()},
+        "full_move": best["full_move"].mean() if best["full_move"].size else math.nan,
+        **{f"full_move_{name}": value for name, value in full.items()},
+    }
+
+
+def _rival_cell(item: dict, prefix: str) -> str:
+    if item[f"{prefix}_verdict"] == "not run":
+        return "not run"
+    interval_text = interval(item[f"{prefix}_ci_low"], item[f"{prefix}_ci_high"])
+    return f"{number(item[f'{prefix}_difference'])} {interval_text}: {item[f'{prefix}_verdict']}"
+
+
+def _display(item: dict) -> dict:
+    gap = item["gap_closed"]
+    level = f"{item['confidence']:.2%}"
+    return {
+        "arm": item["arm"],
+        "setting": item["setting"],
+        "best learned planner (picked on validation)": f"{item['best learned']} (of {item['candidates']})",
+        "validation at T": number(item["validation"]),
+        "test accuracy at T": number(item["accuracy"]),
+        "random": number(item["random"]),
+        "best blind (member: validation)": f"{number(item['best_blind'])} ({item['best_blind_members']}: "
+        f"{number(item['best_blind_validation'])})",
+        "label-free ceiling": f"{number(item['ceiling'])} ({item['ceiling_label']})",
+        "oracle (cheats)": number(item["oracle"]),
+        f"best − random [{level} CI]": f"{number(item['difference'])} {interval(item['ci_low'], item['ci_high'])}",
+        "verdict": item["verdict"],
+        f"best − best blind [{level} CI]": _rival_cell(item, "best_blind"),
+        "random→ceiling gap closed": "—" if math.isnan(gap) else f"{gap:.0%}",
+        f"best − full moves [{level} CI]": _rival_cell(item, "full_move"),
+    }
+
+
 def best_per_setting(tables: ResultTables) -> tuple[Table, list[dict]]:
-    """Per arm and setting, the learned planner with the highest mean accuracy at T, against random."""
+    """Per arm and setting, the learned planner picked on validation, against the blind baselines."""
     display, data = [], []
     for arm in tables.arms:
         by_setting: dict[str, list[dict]] = {}
         for row in planner_rows(tables, arm):
             by_setting.setdefault(row["setting"].name, []).append(row)
         for rows in by_setting.values():
-            best = max(rows, key=lambda row: row["values"].mean())
-            diff, low, high = _difference(best["values"], best["random"], stats.CONFIDENCE)
-            oracle = best["oracle"].mean() if best["oracle"].size else math.nan
-            gap = _gap_closed(best["values"].mean(), best["random"].mean(), oracle)
-            item = {
-                "arm": arm,
-                "setting": best["setting"].label,
-                "best learned": best["method"],
-                "accuracy": best["values"].mean(),
-                "random": best["random"].mean(),
-                "oracle": oracle,
-                "difference": diff,
-                "ci_low": low,
-                "ci_high": high,
-                "verdict": _beats(low, high),
-                "gap_closed": gap,
-                "seeds": int(best["values"].size),
-            }
-            _against_full_move(item, best["values"], best["full_move"], stats.CONFIDENCE)
+            pick = setting_pick(rows)
+            if pick is None:
+                continue
+            item = _item(pick, arm)
             data.append(item)
-            display.append(
-                {
-                    "arm": arm,
-                    "setting": item["setting"],
-                    "best learned planner": item["best learned"],
-                    "accuracy at T": number(item["accuracy"]),
-                    "random": number(item["random"]),
-                    "oracle (cheats)": number(oracle),
-                    "best − random [95% CI]": f"{number(diff)} {interval(low, high)}",
-                    "verdict": item["verdict"],
-                    "random→oracle gap closed": "—" if math.isnan(gap) else f"{gap:.0%}",
-                    "best − full moves [95% CI]": _full_move_cell(item),
-                }
-            )
+            display.append(_display(item))
     table = Table(
         "why_best_per_setting",
-        "Per setting, the learned planner with the highest mean test accuracy at k = T against uniform-random "
-        "moves under the same setting (difference of means over seeds, 95% Welch t-interval), and the fraction of the "
-        "random-to-oracle gap it closes ((best − random) / (oracle − random)); last, the same planner against random "
-        "full moves (the strongest blind baseline measured), by the same statistic",
+        "Per setting, the learned planner with the highest mean VALIDATION accuracy at k = T (the last point of each "
+        "run's validation curve; runs without one cannot be picked), and its TEST accuracy against uniform-random "
+        "moves (the papers' yardstick), the best blind policy (the member of the blind family best on validation, "
+        "under the same setting) and random full moves: difference of means over seeds with a Welch t-interval at the "
+        "Bonferroni level 1 − 0.05 / n for the n planners compared. The gap closed is (best − random) / (ceiling − "
+        "random), the ceiling being the better label-free one (fusing every frame of the track, or an even sweep of "
+        "T + 1 views); the oracle reads the label (shown, not used)",
         pd.DataFrame(display),
         pd.DataFrame(data),
     )
@@ -295,55 +407,23 @@ def best_per_setting(tables: ResultTables) -> tuple[Table, list[dict]]:
 
 
 def best_overall(tables: ResultTables) -> tuple[Table, list[dict]]:
-    """Per arm, the best learned planner over every setting, its CI widened for the pick (Bonferroni)."""
+    """Per arm, the learned planner picked on validation over every setting, its CI at the Bonferroni level."""
     display, data = [], []
     for arm in tables.arms:
         # A setting that leaves a configuration unchanged reads its common run: count each run once.
         rows = list({row["run"]: row for row in reversed(planner_rows(tables, arm))}.values())[::-1]
-        if not rows:
+        pick = overall_pick(rows)
+        if pick is None:
             continue
-        best = max(rows, key=lambda row: row["values"].mean())
-        confidence = 1.0 - (1.0 - stats.CONFIDENCE) / len(rows)
-        diff, low, high = _difference(best["values"], best["random"], confidence)
-        oracle = best["oracle"].mean() if best["oracle"].size else math.nan
-        gap = _gap_closed(best["values"].mean(), best["random"].mean(), oracle)
-        item = {
-            "arm": arm,
-            "best learned": best["method"],
-            "setting": best["setting"].label,
-            "candidates": len(rows),
-            "confidence": confidence,
-            "accuracy": best["values"].mean(),
-            "random": best["random"].mean(),
-            "oracle": oracle,
-            "difference": diff,
-            "ci_low": low,
-            "ci_high": high,
-            "verdict": _beats(low, high),
-            "gap_closed": gap,
-        }
-        _against_full_move(item, best["values"], best["full_move"], confidence)
+        item = _item(pick, arm)
         data.append(item)
-        display.append(
-            {
-                "arm": arm,
-                "best learned planner": f"{item['best learned']} ({item['setting']})",
-                "picked from": f"{len(rows)} configurations",
-                "accuracy at T": number(item["accuracy"]),
-                "random (same setting)": number(item["random"]),
-                "oracle (cheats)": number(oracle),
-                f"best − random [{confidence:.2%} CI]": f"{number(diff)} {interval(low, high)}",
-                "verdict": item["verdict"],
-                "random→oracle gap closed": "—" if math.isnan(gap) else f"{gap:.0%}",
-                f"best − full moves [{confidence:.2%} CI]": _full_move_cell(item),
-            }
-        )
+        display.append(_display(item))
     table = Table(
         "why_best_planner",
-        "The best learned planner found over every setting of the protocol, state and budget studies. It is picked "
-        "on the test split, so its CI against random is widened to the Bonferroni level 1 − 0.05 / N for the N "
-        "configurations it was picked from; the same holds for its comparison with random full moves (the strongest "
-        "blind baseline measured)",
+        "The learned planner with the highest mean validation accuracy at k = T over every setting of the protocol, "
+        "state and budget studies, and its test accuracy against random, the best blind policy and random full moves. "
+        "The pick never reads the test split; its intervals are at the Bonferroni level 1 − 0.05 / N for the N "
+        "configurations it was picked from. Gap closed: to the better label-free ceiling",
         pd.DataFrame(display),
         pd.DataFrame(data),
     )
@@ -401,7 +481,8 @@ def axis_figure(tables: ResultTables, study_name: str) -> WhyFigure | None:
     study = get_study(study_name)
     caption = (
         f"{study.title}: test accuracy at k = T (mean over seeds, 95% t-interval) of each learned planner, "
-        "uniform-random moves, random full moves and the (cheating) oracle under each setting"
+        "uniform-random moves, random full moves, the best blind policy (picked on validation), the label-free "
+        "ceilings (every frame fused; an even sweep of T + 1 views) and the (cheating) oracle under each setting"
     )
     return WhyFigure(f"why_{study_name}", caption, png, svg, frame)
 
@@ -410,6 +491,31 @@ def axis_figure(tables: ResultTables, study_name: str) -> WhyFigure | None:
 def _mean_gap(rows: list[dict], setting: Setting) -> float:
     gaps = [row["values"].mean() - row["random"].mean() for row in rows if row["setting"] is setting]
     return float(np.mean(gaps)) if gaps else math.nan
+
+
+def _pick_sentence(item: dict, what: str) -> str:
+    """One pick's numbers in words: against random, the best blind policy and the label-free ceiling."""
+    gap = item["gap_closed"]
+    text = (
+        f"{item['arm'].capitalize()} arm, {what} (of {item['candidates']}) is {item['best learned']}"
+        + f" ({item['accuracy']:.3f} at k = T; random {item['random']:.3f}: {item['difference']:+.3f}, "
+        f"{item['confidence']:.2%} CI {interval(item['ci_low'], item['ci_high'])}, {item['verdict']})"
+    )
+    if what.startswith("over"):
+        text += f", under '{item['setting']}'"
+    if item["best_blind_verdict"] != "not run":
+        text += (
+            f"; the best blind policy ({item['best_blind_members']}) {item['best_blind']:.3f}: "
+            f"{item['best_blind_difference']:+.3f}, "
+            f"CI {interval(item['best_blind_ci_low'], item['best_blind_ci_high'])}, {item['best_blind_verdict']}"
+        )
+    if not math.isnan(item["ceiling"]):
+        share = "an undefined share" if math.isnan(gap) else f"{gap:.0%}"
+        text += (
+            f"; it closes {share} of the gap from random to the label-free ceiling "
+            f"({item['ceiling_label']}, {item['ceiling']:.3f})"
+        )
+    return text + "."
 
 
 def why_paragraphs(
@@ -448,21 +554,10 @@ def why_paragraphs(
                 )
         if items:
             paragraphs.append(tuple(items))
+    for item in per_setting:
+        paragraphs.append(_pick_sentence(item, f"under '{item['setting']}' the planner picked on validation"))
     for item in overall:
-        paragraphs.append(
-            f"{item['arm'].capitalize()} arm: the best learned planner found is {item['best learned']} under "
-            f"'{item['setting']}' ({item['accuracy']:.3f} at k = T against random's {item['random']:.3f}: "
-            f"{item['difference']:+.3f}, {item['confidence']:.2%} CI {interval(item['ci_low'], item['ci_high'])}, "
-            f"{item['verdict']}); it closes "
-            + ("an undefined share" if math.isnan(item["gap_closed"]) else f"{item['gap_closed']:.0%}")
-            + f" of the gap from random to the oracle ({item['oracle']:.3f})."
-            + (
-                ""
-                if item["full_move_verdict"] == "not run"
-                else f" Against random full moves ({item['full_move']:.3f}): {item['full_move_difference']:+.3f}, "
-                f"CI {interval(item['full_move_ci_low'], item['full_move_ci_high'])}, {item['full_move_verdict']}."
-            )
-        )
+        paragraphs.append(_pick_sentence(item, "over every setting the planner picked on validation"))
     paragraphs.append(
         "These are measured effects of each setting on these runs; the report does not assert why a setting moves "
         "a method (a mechanism it did not measure). The oracle's lookahead fuses a candidate frame as the common "
