@@ -205,6 +205,28 @@ def train_best_blind(env: Any, config: BestBlindConfig, seed: int, record: Train
     return baselines.make_member(chosen)
 
 
+BEST_BLIND_INTERPRETATIONS = {
+    "family": (
+        "None of the papers has it. The papers' blind baselines are uniform random and the sequential step "
+        "(TD3 4.3.1.2, E-TRPO V-C); this suite adds a constant move of every size and sign on a grid over "
+        "[-512, 512] (grid_step = 32 units, baselines.GRID_STEP says why) and random full moves, and takes the "
+        "member best on the validation split under each setting's protocol as the yardstick 'purposeful beats "
+        "blind' is read against; the papers' claims keep uniform random."
+    ),
+    "repeats": "One pass over the starting views (the random baselines take E-TRPO's 20): BestBlindConfig says why.",
+}
+CEILING_INTERPRETATIONS = {
+    "ceiling": (
+        "None of the papers has it. A label-free reference level (no moves, no label read): every frame of the "
+        "start's track fused by naive Bayes (TD3 eq. 5), or k + 1 views spread evenly over the track. The "
+        "why-studies measure the share of the gap closed from random to the better of the two under each "
+        "setting; the oracle, which reads the label, is shown but never that ceiling. Naive Bayes counts "
+        "correlated frames as independent, so on synth fusing every frame is below an even sweep, and a "
+        "well-chosen constant move can exceed both: a level, not a bound."
+    ),
+}
+
+
 #: E-TRPO (sec. V-C) repeats its random strategy 20 times and reports the average.
 RANDOM_REPEATS = {"repeats": 20}
 
@@ -218,6 +240,7 @@ def _baseline(
     eval_overrides: dict[str, Any] | None = None,
     train: Callable[..., Policy] | None = None,
     training_env: Callable[[Any], Any] | None = None,
+    interpretations: dict[str, str] | None = None,
 ) -> MethodEntry:
     def make_only(env: Any, config: Any, seed: int, record: TrainingRecord) -> Policy:
         return make(config)
@@ -235,6 +258,7 @@ def _baseline(
         baseline=True,
         cheats=cheats,
         eval_overrides=dict(eval_overrides or {}),
+        interpretations=dict(interpretations or {}),
     )
 
 
@@ -294,18 +318,21 @@ def _baselines() -> dict[str, MethodEntry]:
             eval_overrides={"validate_every": 1},  # one pass (BestBlindConfig says why)
             train=train_best_blind,
             training_env=_best_blind_env,
+            interpretations=BEST_BLIND_INTERPRETATIONS,
         ),
         _baseline(
             "every_frame",
             lambda c: baselines.EveryFrame(),
             NoParameters,
             "label-free ceiling: fusing every frame of the start's track",
+            interpretations=CEILING_INTERPRETATIONS,
         ),
         _baseline(
             "even_sweep",
             lambda c: baselines.EvenSweep(),
             NoParameters,
             "label-free ceiling: fusing k + 1 views spread evenly over the start's track",
+            interpretations=CEILING_INTERPRETATIONS,
         ),
     ]
     return {entry.name: entry for entry in entries}
