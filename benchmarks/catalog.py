@@ -206,14 +206,17 @@ def train_best_blind(env: Any, config: BestBlindConfig, seed: int, record: Train
 
 
 BEST_BLIND_INTERPRETATIONS = {
-    "family": (
+    "grid_step": (
         "None of the papers has it. The papers' blind baselines are uniform random and the sequential step "
         "(TD3 4.3.1.2, E-TRPO V-C); this suite adds a constant move of every size and sign on a grid over "
         "[-512, 512] (grid_step = 32 units, baselines.GRID_STEP says why) and random full moves, and takes the "
         "member best on the validation split under each setting's protocol as the yardstick 'purposeful beats "
         "blind' is read against; the papers' claims keep uniform random."
     ),
-    "repeats": "One pass over the starting views (the random baselines take E-TRPO's 20): BestBlindConfig says why.",
+    "selection_metric": (
+        "Validation accuracy at k = T, what the why-studies compare; one pass over the starting views (the random "
+        "baselines take E-TRPO's 20), BestBlindConfig says why."
+    ),
 }
 CEILING_INTERPRETATIONS = {
     "ceiling": (
