@@ -234,7 +234,9 @@ def _gap_closed(best: float, random: float, ceiling: float) -> float:
 
 def validation_scores(tables: ResultTables, item: Config, arm: str) -> np.ndarray:
     """Per seed, the last ``val_accuracy`` of the run's training curve (empty where a run has none:
-    runs that logged no validation curve, ``eval.validate_every`` = 0, cannot be picked)."""
+    runs that logged no validation curve, ``eval.validate_every`` = 0, cannot be picked). A run of an
+    evaluation-only setting (``first-frame``) carries the curve of the run that trained its policy,
+    scored under the common protocol: its pick is made on that protocol's validation, not its own."""
     scores = []
     for _, curve in sorted(tables.curves_of(item, arm).items()):
         if "val_accuracy" in curve.columns:
@@ -394,7 +396,9 @@ def best_per_setting(tables: ResultTables) -> tuple[Table, list[dict]]:
     table = Table(
         "why_best_per_setting",
         "Per setting, the learned planner with the highest mean VALIDATION accuracy at k = T (the last point of each "
-        "run's validation curve; runs without one cannot be picked), and its TEST accuracy against uniform-random "
+        "run's validation curve; runs without one cannot be picked; an evaluation-only setting such as first-frame "
+        "reads the validation of the policy it evaluates, scored under the common protocol), and its TEST accuracy "
+        "against uniform-random "
         "moves (the papers' yardstick), the best blind policy (the member of the blind family best on validation, "
         "under the same setting) and random full moves: difference of means over seeds with a Welch t-interval at the "
         "Bonferroni level 1 − 0.05 / n for the n planners compared. The gap closed is (best − random) / (ceiling − "
