@@ -371,11 +371,12 @@ def _display(item: dict) -> dict:
         f"{number(item['best_blind_validation'])})",
         "label-free ceiling": f"{number(item['ceiling'])} ({item['ceiling_label']})",
         "oracle (cheats)": number(item["oracle"]),
-        f"best − random [{level} CI]": f"{number(item['difference'])} {interval(item['ci_low'], item['ci_high'])}",
+        "CI level (Bonferroni)": level,
+        "best − random [CI]": f"{number(item['difference'])} {interval(item['ci_low'], item['ci_high'])}",
         "verdict": item["verdict"],
-        f"best − best blind [{level} CI]": _rival_cell(item, "best_blind"),
+        "best − best blind [CI]": _rival_cell(item, "best_blind"),
         "random→ceiling gap closed": "—" if math.isnan(gap) else f"{gap:.0%}",
-        f"best − full moves [{level} CI]": _rival_cell(item, "full_move"),
+        "best − full moves [CI]": _rival_cell(item, "full_move"),
     }
 
 
