@@ -19,11 +19,40 @@ from aorbench.errors import ConfigError
 ConfigT = TypeVar("ConfigT")
 
 
+OMIT_AT_DEFAULT = "omit_at_default"
+"""Field metadata key: :func:`config_to_dict` leaves the field out while it holds its default."""
+
+
+def added_field(default: Any) -> Any:
+    """A config field added after results were stored under the config without it.
+
+    :func:`config_to_dict` leaves it out while it holds ``default``, so every stored configuration
+    that the field does not change keeps its dict (and a stored run stays comparable with the grid
+    that reuses it); a non-default value is written as usual, and loading fills the default in.
+    ``default`` must be immutable (a str, number, bool, None or tuple)."""
+    return dataclasses.field(default=default, metadata={OMIT_AT_DEFAULT: True})
+
+
+def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {
+            item.name: _plain(getattr(value, item.name))
+            for item in dataclasses.fields(value)
+            if not (item.metadata.get(OMIT_AT_DEFAULT) and getattr(value, item.name) == item.default)
+        }
+    if isinstance(value, (list, tuple)):
+        return [_plain(element) for element in value]
+    if isinstance(value, dict):
+        return {key: _plain(element) for key, element in value.items()}
+    return value
+
+
 def config_to_dict(config: Any) -> dict[str, Any]:
-    """The config as a JSON-able dict (tuples become lists, nested configs become dicts)."""
+    """The config as a JSON-able dict (tuples become lists, nested configs become dicts); fields
+    made with :func:`added_field` are left out while they hold their default."""
     if not dataclasses.is_dataclass(config):
         raise TypeError(f"{config!r} is not a dataclass instance")
-    return json.loads(json.dumps(dataclasses.asdict(config)))
+    return json.loads(json.dumps(_plain(config)))
 
 
 def _coerce(name: str, value: Any, annotation: Any) -> Any:
