@@ -21,6 +21,7 @@ from typing import Literal, NamedTuple
 
 import torch
 
+from aorbench.config import added_field
 from aorbench.tracks import KEY_STRIDE, TrackSet
 
 DISCRETE_MOVES = (-512.0, -256.0, -128.0, -64.0, -32.0, 32.0, 64.0, 128.0, 256.0, 512.0)
@@ -73,6 +74,12 @@ class EnvConfig:
     ``observation_dim``."""
     history_length: int = 4
     """m: the moves ``state="belief+history"`` remembers."""
+    starts: Literal["every_frame", "first_frame"] = added_field("every_frame")
+    """Where :meth:`ViewpointPlanningVecEnv.reset` starts an episode unless told: at a frame drawn
+    uniformly from every frame of the split, or at the first frame (in time) of a track drawn
+    uniformly (E-TRPO Algorithm 1 line 4: s_0 from the first frame of each training sequence).
+    Evaluations pass their starts explicitly (``EvalConfig.starts``), so this is the training rule.
+    Left out of stored configs at its default (:func:`aorbench.config.added_field`)."""
 
     def __post_init__(self) -> None:
         if self.horizon < 1:
@@ -214,6 +221,7 @@ class ViewpointPlanningVecEnv:
         # state="belief+history": the last m moves (encoded) and whether each changed the frame, newest first.
         self.history_moves = torch.full((num_envs, config.history_length), 0.5)
         self.history_changed = torch.zeros(num_envs, config.history_length)
+        self.first_frames: torch.Tensor | None = tracks.first_frames() if config.starts == "first_frame" else None
         self.reset()
 
     # What a method may see -------------------------------------------------------------------
@@ -270,11 +278,15 @@ class ViewpointPlanningVecEnv:
 
         ``mask`` (B,) bool selects the episodes to reset (default: all). ``start_frames`` gives
         their flat starting frame indices (one per selected episode); by default each starts at
-        a frame drawn uniformly from all frames of the split.
+        a frame drawn uniformly from all frames of the split, or (``EnvConfig.starts`` =
+        "first_frame") at the first frame of a track drawn uniformly.
         """
         rows = torch.arange(self.num_envs) if mask is None else mask.nonzero().squeeze(1)
         if rows.numel():
-            if start_frames is None:
+            if start_frames is None and self.config.starts == "first_frame":
+                track = torch.randint(self.tracks.n_tracks, (rows.numel(),), generator=self.generator)
+                start_frames = self.first_frames[track]
+            elif start_frames is None:
                 start_frames = torch.randint(self.tracks.n_frames, (rows.numel(),), generator=self.generator)
             elif start_frames.shape != rows.shape:
                 raise ValueError(f"start_frames has shape {tuple(start_frames.shape)}, expected {tuple(rows.shape)}")

@@ -57,6 +57,11 @@ class TrackSet:
     def n_classes(self) -> int:
         return self.log_beliefs.shape[1]
 
+    def first_frames(self) -> torch.Tensor:
+        """(N,) flat index of each track's first frame in time (smallest frame id), in track order."""
+        order = np.lexsort((self.frame_id, self.frame_track.numpy()))
+        return torch.from_numpy(order[self.track_start.numpy()].astype(np.int64))
+
     @property
     def track_min(self) -> torch.Tensor:
         return self.positions[self.track_start]

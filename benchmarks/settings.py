@@ -2,7 +2,7 @@
 of the problem, without a code fork.
 
 A setting changes fields that already exist: of the training environment
-(:class:`~aorbench.env.EnvConfig`: ``revisits``, ``state``, ``boundary``), of the evaluation
+(:class:`~aorbench.env.EnvConfig`: ``revisits``, ``state``, ``boundary``, ``starts``), of the evaluation
 (:class:`~aorbench.evaluate.EvalConfig`: ``starts`` and the same environment fields, so that a
 policy is evaluated on the state it was trained on), of the method's config (``horizon``, for
 methods that have it), or a fraction of the training budget. A run under a setting is the
@@ -77,6 +77,13 @@ SETTINGS: dict[str, Setting] = {
             "first frame of each track",
             "evaluation starts at the first frame (in time) of each test track (E-TRPO V-C), not every frame",
             eval={"starts": "first_frame"},
+        ),
+        Setting(
+            "first-frame-train",
+            "trained and evaluated from first frames",
+            "training episodes start at the first frame of a train track (E-TRPO Algorithm 1 line 4) and the "
+            "evaluation at the first frame of each test track (E-TRPO V-C)",
+            env={"starts": "first_frame"},
         ),
         Setting(
             "no-revisit",

@@ -155,7 +155,7 @@ def _axis(settings: tuple[str, ...], with_bounds: bool = True) -> tuple[Entry, .
     return tuple(entries)
 
 
-PROTOCOL_SETTINGS = ("", "first-frame", "no-revisit", "wrap", "train-T12")
+PROTOCOL_SETTINGS = ("", "first-frame", "first-frame-train", "no-revisit", "wrap", "train-T12")
 STATE_SETTINGS = ("", "position", "history", "position-no-revisit")
 BUDGET_SETTINGS = ("budget-10", "budget-30", "")
 

@@ -267,45 +267,95 @@ PROFILE_BUDGETS: dict[str, dict[str, Any]] = {
 }
 
 INTERPRETATIONS: dict[str, str] = {
+    "source": (
+        "The papers name DQL (Malmir et al. 2015) and its 10 moves +-{pi/64 .. pi/4} and nothing else. The "
+        "default variant 'original' follows the authors' public code, mohsenmalmir/DeepLearningStack, "
+        "Tutorials/DeepQL/DQL.py at 97ee9a7 (2016-11-15, the newest version; it changes only lines 129-130, "
+        "the network's input size, since b78c2ed of 2016-06-21). Its earlier versions differ: plain SGD "
+        "without momentum or decay before ac5ded7, the learning-rate floor 1e-10 before d831ee0, 50 epochs "
+        "before d237b83, epsilon annealed over 800 iterations before 647400e. Line numbers below are DQL.py's "
+        "at 97ee9a7."
+    ),
+    "which_the_papers_ran": (
+        "Most likely 'original'. None of the three papers describes a DQL of its own (no replay, no target "
+        "network, no hyper-parameters); E-TRPO (V-C item 3) and TD3-VTM cite Malmir et al. for it and quote "
+        "exactly the code's 10 moves (DQL.py:273, +-2^5 .. 2^9 joint units), and the authors' code is the one "
+        "public implementation. 'hybrid' (the original's SGD, loss and schedules on Mnih et al.'s replay and "
+        "target network) was this suite's earlier reading and matches no source; 'dqn' is what a reader who "
+        "re-implemented 'deep Q-learning' from Mnih et al. (2015) would run. Whether each learns a Q that "
+        "depends on the state is measured, not assumed: q_diagnostics gives the spread over test beliefs of "
+        "max_a Q(s, a) and the number of distinct greedy moves of a stored policy."
+    ),
     "iterations": (
-        "An iteration is, as in the original code, one move of 128 parallel episodes and one SGD step. The "
-        "original trains 25 epochs over the training frames, but its epsilon (to 0.1) and its stochastic-"
-        "approximation factor (to 0) end at 20,000 iterations, where learning stops: 20,000 here. Shorter "
-        "profiles keep the schedules' shapes (they are fractions of the iterations)."
+        "An iteration is, as in the original code, one move of 128 parallel episodes and one SGD step "
+        "(DQL.py:249-296). The code runs 25 epochs over the training frames (DQL.py:120, 227, 241), but its "
+        "epsilon reaches 0.1 at c = 18,000 and its blend alpha reaches 0 at c = 20,000 (244), where the target "
+        "equals Q(s, a) and learning stops: 20,000 here. Shorter profiles keep the schedules' shapes (they are "
+        "fractions of the iterations)."
     ),
-    "replay_and_target": (
-        "The original updates online on the 128 current transitions, without replay or target network, and "
-        "blends its target as alpha (r + gamma max Q) + (1 - alpha) Q with alpha annealed from 1 to 0. As the "
-        "brief asks, this follows Mnih et al. (2015) instead: uniform replay of capacity 1e5 transitions "
-        "(1e6 would hold 1.1 GB of beliefs), learning from 1,280 stored transitions, and a target network "
-        "copied every 200 iterations (Mnih et al.'s 10,000 of 50M frames would copy it twice in 20,000)."
+    "update": (
+        "original: online (DQL.py:280-296): the step learns from the 128 transitions just made, with "
+        "max_a' Q(s', a') from the same network before the step; no replay and no target network. hybrid and "
+        "dqn: uniform replay of capacity 1e5 transitions (Mnih et al.'s 1e6 would hold 1.1 GB of beliefs), "
+        "learning from 1,280 stored transitions, and a target network copied every 200 iterations (Mnih et "
+        "al.'s 10,000 of 50M frames would copy it twice in 20,000)."
     ),
-    "loss": "The original minimises the RMSE of the TD error (not the MSE); kept. Mnih et al. clip it (huber).",
+    "td_blend": (
+        "original: y = alpha (r + 0.9 max Q(s')) + (1 - alpha) Q(s, a) (DQL.py:289), a stochastic-approximation "
+        "factor alpha = max(0, 1 - c / 20000) fixed for an episode at its first move's counter (244). Under the "
+        "code's RMSE loss this blend does not change the step: the error is alpha (Q - TD target) for every "
+        "transition of the minibatch, and the gradient of sqrt(mean e^2) does not depend on e's scale (tested). "
+        "The code's step is therefore the normalised TD-error direction, of length set by the learning rate "
+        "alone, until alpha = 0 (c >= 20,000), where every error is 0 and the code's sqrt would give 0 / 0; "
+        "here that gradient is 0 (only the decay acts)."
+    ),
+    "loss": "The original minimises the RMSE of the TD error (DQL.py:142), not the MSE; kept in 'original' and "
+    "'hybrid'. 'dqn' uses the Huber loss (Mnih et al.'s error clipped to [-1, 1]).",
     "optimizer": (
-        "The original's SGD: m <- 0.9 m + 0.1 lr g; theta <- theta - m - 5e-4 theta. Here PyTorch's SGD with "
-        "momentum 0.9 and dampening 0.9 (the same momentum), and weight decay 5e-4 as a coupled L2 term: the "
-        "original's decay of 5e-4 per step outside the learning rate would shrink the weights by e^-10 over "
-        "20,000 steps unless the gradient held them. Measured at the paper's budget on synth: with this "
-        "optimiser the TD loss stays at its first value (9.57) and Q varies over states by ~0.01 against ~0.6 "
-        "between moves, so the policy is one constant move (+512; 0.529 at k = 12 on the validation split). "
-        "Kept, as the original's; the variant 'adam' (Adam at lr 1e-3, the same schedule) learns a "
-        "state-dependent Q (0.640 on the validation split) and shows what the literal reading costs."
+        "original (DQL.py:148-152): m <- 0.9 m + 0.1 lr g and theta <- theta - m - 5e-4 theta, both computed "
+        "from the old values (Theano's updates), so the parameter step uses the previous iteration's momentum "
+        "(the first step only decays) and the decay 5e-4 per step does not scale with the learning rate: from "
+        "c = 9,999 on, with lr = 1e-4, the decay shrinks the weights by e^-5 over the last 10,000 iterations "
+        "unless the gradient (0.1 lr per step through the momentum, i.e. ~lr in steady state) holds them. Every "
+        "parameter decays, biases included. hybrid: PyTorch's SGD with momentum 0.9 and dampening 0.9 and the "
+        "decay as a coupled L2 term. dqn: Adam at a constant 1e-4 without decay (SB3's DQN; Mnih et al. use "
+        "RMSProp at 2.5e-4). 'adam' is the hybrid with Adam at 1e-3 on the hybrid's schedule, a diagnostic of "
+        "the hybrid's optimiser."
+    ),
+    "init": (
+        "original: every weight N(0, 0.01^2), every bias 1.0 (LU.py:45-49; DQLArch.xml:12,33,54). At this scale "
+        "the initial Q is nearly the same for every belief (the biases carry it). hybrid and dqn: PyTorch's "
+        "default initialisation."
     ),
     "epsilon": (
-        "Annealed linearly from 1 to 0.1 over the 20,000 iterations, as the original's settings state: "
-        "epsilon_i = 1 - 0.9 min(i / 20000, 1), so 0.55 at 10,000 and 0.1 from 20,000 on (the reading "
-        "max(0.1, 1 - i / 20000), which this text used to quote, would reach 0.1 already at 18,000). Shorter "
-        "profiles anneal over all their iterations (epsilon_anneal_fraction = 1). 0.1 at test time "
-        "(test_epsilon; 0 acts greedily). The original's greedy part samples an action "
-        "with probability proportional to Q - min Q ('soft' selection layer); here the argmax (Mnih et al.)."
+        "original: epsilon = max(0.1, 1 - c / 20000) with c = iteration + 1 (DQL.py:250-251), so 0.1 from "
+        "c = 18,000 on; the learning rate x0.1 when c % 5000 == 4999 (252-253): 0.01, 1e-3 from c = 4,999, 1e-4 "
+        "(the floor) from c = 9,999. hybrid: epsilon linear from 1 to 0.1 over the 20,000 iterations and the "
+        "learning rate x0.1 at multiples of 5,000. dqn: 1 to 0.1 over the first 2% (Mnih et al.: 1M of 50M "
+        "frames). 0.1 at test time in every variant (test_epsilon; the code tests with its final epsilon, "
+        "353; Mnih et al. evaluate at 0.05)."
+    ),
+    "selection": (
+        "original: the greedy part of the choice is the code's 'soft' layer (DQLArch.xml:58, "
+        "ActionSelection.py:36-42), in training and at test (DQL.py:255, 350): move a with probability "
+        "(Q(s, a) - m) / sum_a' (Q(s, a') - m), m the smallest Q over the whole minibatch of 128 rows and 10 "
+        "moves (here: over each block of 128 rows the evaluator passes). A Q that barely depends on the move "
+        "therefore gives near-uniform moves, not one constant move. hybrid and dqn: the argmax (Mnih et al.)."
+    ),
+    "starts": (
+        "The code's training episodes start at the frames of consecutive minibatches of the shuffled training "
+        "set (DQL.py:62, 245; DataLoader.py:79-86), every frame once per epoch; here the environment draws "
+        "each start uniformly from all training frames (with replacement)."
     ),
     "bootstrap_at_horizon": (
-        "The original bootstraps every move, including the fifth (gamma max Q(s')): the state has no clock "
-        "and the value is that of an unending inspection. Kept; False ends the return at the horizon."
+        "The original bootstraps every move, including the fifth (gamma max Q(s'), DQL.py:283): the state has no "
+        "clock and the value is that of an unending inspection. Kept; False ends the return at the horizon."
     ),
     "boundary": (
-        "The original code wraps targets beyond a track around its range; the common protocol (and the "
-        "evaluation) takes the nearest available pose, so training does too (boundary='wrap' for the original)."
+        "The original code wraps targets beyond a track (DataLoader.py:125-134: p > max becomes p - max, "
+        "0 < p < min becomes max - p, p < 0 becomes max - (min - p), not a modular wrap); the common protocol "
+        "(and the evaluation) takes the nearest available pose, so training does too; the 'wrap' setting wraps "
+        "modularly in both."
     ),
     "trunk": (
         "The original's input is the belief vector: no CNN. For image observations (the thesis's Reacher on "

@@ -150,6 +150,72 @@ def test_evaluation_from_first_frames(reversed_tracks):
     assert result.table["accuracy"].tolist() == [1.0, 1.0, 1.0]  # every frame's argmax is right
 
 
+def test_training_episodes_start_at_track_first_frames(reversed_tracks):
+    """EnvConfig.starts = "first_frame" (E-TRPO Algorithm 1): every reset, whole or masked, puts an
+    episode at flat frame 3 (track 0's first recorded frame, position 300) or 4 (track 1's), both
+    drawn; the default draws from all 7 frames."""
+    assert reversed_tracks.first_frames().tolist() == first_frames(reversed_tracks).tolist() == [3, 4]
+    env = ViewpointPlanningVecEnv(reversed_tracks, EnvConfig(starts="first_frame"), num_envs=64, seed=0)
+    starts = [env.frame.clone()]
+    for _ in range(20):
+        env.step(torch.full((64,), 100.0))
+        assert not set(env.frame.tolist()) <= {3, 4}  # the episodes moved away
+        env.reset(mask=torch.arange(64) % 2 == 0)  # half of them restart
+        starts.append(env.frame[0::2].clone())
+        assert torch.equal(env.t[0::2], torch.zeros(32, dtype=torch.int64))
+        env.reset()
+        starts.append(env.frame.clone())
+    seen = torch.cat(starts)
+    assert set(seen.tolist()) == {3, 4}
+    assert abs(float((seen == 3).float().mean()) - 0.5) < 0.1  # each track equally likely
+    assert torch.allclose(env.belief, reversed_tracks.log_beliefs[env.frame].exp(), atol=1e-6)
+    every = ViewpointPlanningVecEnv(reversed_tracks, EnvConfig(), num_envs=256, seed=0)
+    assert set(every.frame.tolist()) == set(range(7))
+    given = env.reset(start_frames=torch.zeros(64, dtype=torch.int64))  # explicit starts still win
+    assert torch.equal(env.frame, torch.zeros(64, dtype=torch.int64)) and given.shape == (64, 3)
+
+
+def test_the_default_start_rule_draws_as_before(three_class_tracks):
+    """starts="every_frame" is the former reset: the same draws from the same generator."""
+    env = ViewpointPlanningVecEnv(three_class_tracks, EnvConfig(), num_envs=50, seed=7)
+    generator = torch.Generator().manual_seed(7)
+    assert torch.equal(env.frame, torch.randint(three_class_tracks.n_frames, (50,), generator=generator))
+    env.reset(mask=torch.arange(50) < 10)
+    assert torch.equal(env.frame[:10], torch.randint(three_class_tracks.n_frames, (10,), generator=generator))
+
+
+def test_the_start_rule_is_left_out_of_stored_configs_at_its_default():
+    """Stored runs (their training_env) stay as they were; the setting's runs record the rule."""
+    from aorbench.config import config_from_dict, config_to_dict
+
+    assert "starts" not in config_to_dict(EnvConfig())
+    stored = config_to_dict(EnvConfig(starts="first_frame", horizon=5))
+    assert stored["starts"] == "first_frame"
+    assert config_from_dict(EnvConfig, stored) == EnvConfig(starts="first_frame", horizon=5)
+    assert config_from_dict(EnvConfig, config_to_dict(EnvConfig())) == EnvConfig()
+
+
+def test_the_first_frame_train_setting_trains_and_evaluates_from_first_frames():
+    from benchmarks import catalog, settings
+    from benchmarks.profiles import PROFILES
+    from benchmarks.running.grid import DatasetRef, resolve_run
+    from benchmarks.studies import PROTOCOL_SETTINGS
+
+    assert PROTOCOL_SETTINGS.index("first-frame-train") == PROTOCOL_SETTINGS.index("first-frame") + 1
+    setting = settings.get_setting("first-frame-train")
+    assert not settings.evaluation_only(setting)  # it trains, unlike first-frame
+    ref = DatasetRef("synth", "0" * 64, {})
+    for name in catalog.learning_method_names():
+        entry = catalog.get_entry(name)
+        spec = resolve_run(entry, f"{entry.default_variant}@first-frame-train", PROFILES["smoke"], "left", 0, ref, {})
+        assert spec.training_env["env"]["starts"] == "first_frame", name
+        assert spec.eval_config["starts"] == "first_frame" and spec.trained_as is None
+        common = resolve_run(entry, entry.default_variant, PROFILES["smoke"], "left", 0, ref, {})
+        assert "starts" not in common.training_env["env"] and common.eval_config["starts"] == "every_frame"
+    # A baseline trains nothing: its run is the evaluation-only first-frame run.
+    assert catalog.get_entry("random").canonical_variant("default@first-frame-train") == "default@first-frame"
+
+
 def test_evaluation_under_an_encoder_feeds_the_encoded_state(three_class_tracks):
     seen = []
 
