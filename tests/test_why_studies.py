@@ -95,11 +95,12 @@ def test_the_studies_are_listed_and_share_runs():
         assert name in listing
     protocol = resolve(get_study("protocol"))
     pairs = {(entry.method, entry.variant) for entry in protocol}
-    # 4 planners and 6 baselines under 5 settings; TD3-VTM's and PPO-DE's train-T12 runs are their
-    # common ones, and so are the baselines' (they train nothing).
-    assert len(protocol) == 50 and len(pairs) == 50 - 2 - 6
+    # 4 planners and 6 baselines under 6 settings; TD3-VTM's and PPO-DE's train-T12 runs are their
+    # common ones, and so are the baselines' (they train nothing); a baseline's first-frame-train run
+    # is its first-frame run.
+    assert len(protocol) == 60 and len(pairs) == 60 - 2 - 6 - 6
     groups = {entry.group for entry in protocol}
-    assert len(groups) == 5
+    assert len(groups) == 6
 
 
 @pytest.fixture(scope="module")
