@@ -339,8 +339,9 @@ INTERPRETATIONS: dict[str, str] = {
         "original: the greedy part of the choice is the code's 'soft' layer (DQLArch.xml:58, "
         "ActionSelection.py:36-42), in training and at test (DQL.py:255, 350): move a with probability "
         "(Q(s, a) - m) / sum_a' (Q(s, a') - m), m the smallest Q over the whole minibatch of 128 rows and 10 "
-        "moves (here: over each block of 128 rows the evaluator passes). A Q that barely depends on the move "
-        "therefore gives near-uniform moves, not one constant move. hybrid and dqn: the argmax (Mnih et al.)."
+        "moves (here: over each block of 128 rows the evaluator passes). A Q whose moves differ little, against "
+        "its spread over the block, therefore gives near-uniform moves, not one constant move. hybrid and dqn: "
+        "the argmax (Mnih et al.)."
     ),
     "starts": (
         "The code's training episodes start at the frames of consecutive minibatches of the shuffled training "
