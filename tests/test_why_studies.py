@@ -100,11 +100,11 @@ def test_the_studies_are_listed_and_share_runs():
     protocol = resolve(get_study("protocol"))
     pairs = {(entry.method, entry.variant) for entry in protocol}
     # 4 planners and 9 baselines (3 blind, 2 label-free ceilings, the oracle, 3 the claims name) under
-    # 5 settings; TD3-VTM's and PPO-DE's train-T12 runs are their common ones, and so are the
-    # baselines' (they train nothing).
-    assert len(protocol) == 65 and len(pairs) == 65 - 2 - 9
+    # 6 settings; TD3-VTM's and PPO-DE's train-T12 runs are their common ones, and so are the
+    # baselines' (they train nothing); a baseline's first-frame-train run is its first-frame run.
+    assert len(protocol) == 78 and len(pairs) == 78 - 2 - 9 - 9
     groups = {entry.group for entry in protocol}
-    assert len(groups) == 5
+    assert len(groups) == 6
 
 
 @pytest.fixture(scope="module")
