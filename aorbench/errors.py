@@ -85,15 +85,21 @@ def _raise_terminated(signum: int, frame: object) -> None:
 
 @contextlib.contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
-    """While inside, SIGTERM raises :class:`Terminated` in the main thread (elsewhere: no change)."""
+    """While inside, SIGTERM raises :class:`Terminated` and SIGINT ``KeyboardInterrupt`` in the main
+    thread (elsewhere: no change). SIGINT's handler is installed explicitly: a process started with
+    SIGINT ignored (a child of a shell's background job, of ``nohup`` or of a test runner's worker)
+    inherits SIG_IGN, and Python then never raises ``KeyboardInterrupt``, so Ctrl-C or ``kill -INT``
+    would be silently ignored."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
 
 
 def cli_entry(main: Callable[..., int | None]) -> Callable[..., int]:

@@ -537,6 +537,11 @@ HEADLINE_COLORS: tuple[tuple[float, float, float] | str, ...] = (
     "#00008b",
     "#8b4513",
     "#9400d3",
+    "#b8860b",
+    "#008b8b",
+    "#ff1493",
+    "#556b2f",
+    "#4682b4",
 )
 """Distinct colours, one per line of the headline figure (the cheating oracle keeps CHEAT_COLOR)."""
 

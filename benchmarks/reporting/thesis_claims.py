@@ -721,7 +721,7 @@ def evaluate_equivalence(
     verdict = combine([r.verdict for r in results if r.primary])
     note = "; ".join(dict.fromkeys(m for r in results if r.verdict is Verdict.FAILED_RUN for m in r.missing))
     cells = [c for pair in spec.pairs for c in pair]
-    return ClaimResult(claim, ARM, verdict, tuple(results), _claim_budget(cells, budgets), note)
+    return ClaimResult(claim, ARM, verdict, tuple(results), _claim_budget(cells, budgets), note=note)
 
 
 def evaluate_trend(
@@ -773,7 +773,7 @@ def evaluate_trend(
     verdict = combine([r.verdict for r in results if r.primary])
     note = "; ".join([*notes, *dict.fromkeys(m for r in results if r.verdict is Verdict.FAILED_RUN for m in r.missing)])
     cells = [c for row in trend_rows("feature-best") for c in row]
-    return ClaimResult(claim, ARM, verdict, tuple(results), _claim_budget(cells, budgets), note)
+    return ClaimResult(claim, ARM, verdict, tuple(results), _claim_budget(cells, budgets), note=note)
 
 
 CLAIM_RULES: dict[str, str] = {
