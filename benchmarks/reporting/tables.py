@@ -31,6 +31,7 @@ from typing import Any
 
 import pandas as pd
 
+from aorbench.config import replace_checked
 from aorbench.errors import AorError
 from aorbench.evaluate import BOUNDARY_INTERPRETATION, EvalConfig
 from benchmarks.catalog import MethodEntry
@@ -601,9 +602,12 @@ def deviations_table(entries: Sequence[MethodEntry]) -> Table:
         for name, value, why in PROTOCOL_INTERPRETATIONS
     ]
     for entry in entries:
-        default = entry.config_cls()
+        # The default variant's values (DQL's default variant, ``original``, is a set of overrides on
+        # its config class's field defaults, which are the ``hybrid``'s).
+        default = replace_checked(entry.config_cls(), entry.variant_overrides(entry.default_variant))
         for field_name, why in entry.interpretations.items():
-            value = value_text(getattr(default, field_name)) if hasattr(default, field_name) else MISSING
+            value = getattr(default, field_name, MISSING)
+            value = MISSING if value is MISSING or callable(value) else value_text(value)  # a method is no field
             rows.append({"method": entry.name, "field": field_name, "chosen": value, "why": " ".join(why.split())})
     return Table(
         "deviations",
