@@ -363,7 +363,11 @@ def why_blocks(stored: StoredResults, files: dict[str, bytes]) -> list[Block]:
         return []
     blocks: list[Block] = [Heading(2, "Why blind moves win: protocol, state and budget")]
     blocks += [Items(part) if isinstance(part, tuple) else Text(part) for part in document.paragraphs]
-    blocks += [TableBlock(table) for table in document.tables]
+    for table in document.tables:
+        if table.display.empty:  # a pick needs validation curves (the why-studies never pick on the test split)
+            blocks.append(Text(f"*{table.caption}*: none. {why.NO_PICK}"))
+        else:
+            blocks.append(TableBlock(table))
     for figure in document.figures:
         files[f"figures/{figure.name}.png"] = figure.png
         files[f"figures/{figure.name}.svg"] = figure.svg

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from aorbench.errors import AorError
-from benchmarks.reporting import tables
+from benchmarks.reporting import tables, why
 
 REFERENCE = Path("paper_tables/reference-paper-synth")
 """The committed report the answer comes from unless a block names another."""
@@ -119,13 +119,38 @@ def verdict_counts(reference: Path, options: dict[str, str]) -> str:
     return render_table(header, rows) + f"\n({report_title(reference)}; `{_where(reference)}`.)\n"
 
 
+WHY_BEST_COLUMNS = (
+    "setting",
+    "best learned planner (picked on validation)",
+    "test accuracy at T",
+    "random",
+    "best blind (member: validation)",
+    "label-free ceiling",
+    "best − random [CI]",
+    "verdict",
+    "best − best blind [CI]",
+)
+"""The why-studies' per-setting table's columns the docs show (the pick is made on the validation split)."""
+WHY_BEST_COLUMNS_BEFORE_VALIDATION = ("setting", "best learned planner", "accuracy at T", "random", "oracle (cheats)")
+"""The same table in references built before the pick moved to the validation split (it picked on the test
+split; shown as committed, with a note)."""
+
+
 def why_best(reference: Path, options: dict[str, str]) -> str:
-    """The why-studies' best learned planner per setting against random, as committed."""
-    header, rows = markdown_table(reference / "tables" / "why_best_per_setting.md")
-    wanted = ["setting", "best learned planner", "accuracy at T", "random", "oracle (cheats)", "best − random [95% CI]"]
-    wanted += [name for name in header if name.startswith("best − full moves")]
+    """The why-studies' best learned planner per setting against random and the best blind policy, as
+    committed; a reference whose runs logged no validation curve has no pick (its report says why)."""
+    where = f"({report_title(reference)}; `{_where(reference)}`.)\n"
+    path = reference / "tables" / "why_best_per_setting.md"
+    if not path.is_file():
+        return f"No planner picked: {why.NO_PICK} {where}"
+    header, rows = markdown_table(path)
+    if WHY_BEST_COLUMNS[1] in header:
+        columns, chosen = select(header, rows, list(WHY_BEST_COLUMNS))
+        return render_table(columns, chosen) + "\n" + where
+    wanted = [*WHY_BEST_COLUMNS_BEFORE_VALIDATION, *(name for name in header if name.startswith("best − "))]
     columns, chosen = select(header, rows, wanted)
-    return render_table(columns, chosen) + f"\n({report_title(reference)}; `{_where(reference)}`.)\n"
+    note = "This reference predates the pick on the validation split: it picked on the test split (biased upward). "
+    return render_table(columns, chosen) + "\n" + note + where
 
 
 def verdict_rules(reference: Path, options: dict[str, str]) -> str:

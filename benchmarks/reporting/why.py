@@ -571,6 +571,14 @@ def why_paragraphs(
     return paragraphs
 
 
+NO_PICK = (
+    "No stored run of these settings logged a validation curve, and the pick never reads the test split: "
+    "rerun the why-studies with validation on (`--set eval.validate_every=1`; TD3-VTM also needs a "
+    "`td3_vtm.log_every` that divides its budget) in a results folder of their own."
+)
+"""What the report says where no planner could be picked."""
+
+
 def why_document(tables: ResultTables) -> WhyDocument | None:
     """The section's content, or None when no run of a setting is stored."""
     if not has_runs(tables):
