@@ -40,6 +40,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+import torch
+
 from aorbench.config import config_from_dict
 from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, DataError, OneLineParser, check_output_folder, cli_entry
@@ -56,6 +59,7 @@ from benchmarks.studies import STUDIES, Study, StudyUnavailable, resolve
 from data.germs import load_germs
 from data.rendered_report import contact_sheet
 from data.store import cache_root, load
+from methods import dql
 
 DEFAULT_OUT = Path("paper_tables")
 BENCH_SUBFOLDER = "bench"
@@ -394,6 +398,48 @@ def figure_blocks(outputs: Sequence[FigureOutput], stored: StoredResults) -> lis
     return blocks
 
 
+def dql_q_table(stored: StoredResults, dataset: BeliefDataset | None) -> Table | None:
+    """DQL's readings: does the stored Q depend on the state? Per stored DQL run whose state is the
+    belief alone (:func:`methods.dql.q_diagnostics` on every test frame's belief of its arm): the spread
+    of the greedy value over states, the mean gap between the best and second-best move, and how many
+    distinct greedy moves occur. A Q that does not depend on the state acts as a blind policy."""
+    keys = sorted(
+        (
+            key
+            for key, config in stored.configs.items()
+            if key.method == "dql" and config.get("eval_config", {}).get("state", "belief") == "belief"
+        ),
+        key=lambda key: (key.variant, key.arm, key.seed),
+    )
+    if not keys or dataset is None:
+        return None
+    rows = []
+    for key in keys:
+        policy = results.load_run_policy(stored.runs_root, key)
+        beliefs = TrackSet.from_dataset(dataset, key.arm, "test").log_beliefs.exp()
+        with torch.no_grad():
+            found = dql.q_diagnostics(policy.q, beliefs)
+        rows.append(
+            {
+                "variant": key.variant,
+                "arm": key.arm,
+                "seed": str(key.seed),
+                "Q spread (max - min)": f"{found['q_spread']:.3g}",
+                "Q std": f"{found['q_std']:.3g}",
+                "action gap": f"{found['action_gap']:.3g}",
+                "distinct greedy moves": str(found["greedy_moves"]),
+            }
+        )
+    frame = pd.DataFrame(rows)
+    return Table(
+        "dql_q_diagnostics",
+        "DQL: does its Q depend on the state? The greedy value max_a Q(s, a) over every test frame's belief "
+        "(spread and std), the mean gap between its best and second-best move, and the number of distinct "
+        "greedy moves; one distinct move with a spread near 0 is a blind policy",
+        frame,
+    )
+
+
 def capacity_fill_blocks(stored: StoredResults) -> tuple[list[Block], list[Table]]:
     """The capacity study's buffer-fill table and its one-sentence verdict on the largest K."""
     try:
@@ -551,6 +597,9 @@ def build_document(stored: StoredResults, germs_dir: Path | None) -> tuple[list[
         TableBlock(deviations),
         *(TableBlock(table) for table in protocol),
     ]
+    q_table = dql_q_table(stored, dataset)
+    if q_table is not None:
+        blocks.append(TableBlock(q_table))
 
     provenance = tables.provenance_tables(stored.provenance)
     cost = tables.cost_table(runs)
