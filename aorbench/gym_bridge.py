@@ -242,3 +242,20 @@ class GymVecEnv:
 
     def close(self) -> None:
         self.vec.close()
+
+
+def random_return(env: Any, episodes: int, seed: int) -> float:
+    """Mean undiscounted return of the uniformly random policy on a Gymnasium ``env`` over
+    ``episodes`` episodes (reset seeds ``seed``, ``seed + 1``, ...; action space seeded by ``seed``):
+    a task's return scale. Closes ``env``."""
+    env.action_space.seed(seed)
+    total = 0.0
+    for episode in range(episodes):
+        env.reset(seed=seed + episode)
+        done = False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            total += float(reward)
+            done = terminated or truncated
+    env.close()
+    return total / episodes

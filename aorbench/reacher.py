@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from aorbench import gym_bridge
 from aorbench.errors import AorError
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -439,18 +440,7 @@ def random_return(config: ReacherConfig, episodes: int = 20, seed: int = 0) -> f
     the observation does not change a random policy's return): the return scale the thesis claims'
     margins are relative to."""
     config = ReacherConfig(**{**config.__dict__, "observation": "feature"})
-    env = make_reacher(config)
-    env.action_space.seed(seed)
-    total = 0.0
-    for episode in range(episodes):
-        env.reset(seed=seed + episode)
-        done = False
-        while not done:
-            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
-            total += float(reward)
-            done = terminated or truncated
-    env.close()
-    return total / episodes
+    return gym_bridge.random_return(make_reacher(config), episodes, seed)
 
 
 def detection_report(config: ReacherConfig, resets: int = 1000, seed: int = 0) -> dict[str, float]:

@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from aorbench import gym_bridge
 from aorbench.errors import AorError, cli_entry
 from aorbench.gym_bridge import GymVecEnv
 from aorbench.nn import set_threads
@@ -556,18 +557,7 @@ def t_interval(values: np.ndarray) -> tuple[float, float, float]:
 
 def random_return(case: Case, episodes: int = 50, seed: int = 123_456) -> float:
     """Mean return of the uniformly random policy on the case's task (its return scale)."""
-    env = make_env_fn(case)()
-    env.action_space.seed(seed)
-    total = 0.0
-    for episode in range(episodes):
-        env.reset(seed=seed + episode)
-        done = False
-        while not done:
-            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
-            total += float(reward)
-            done = terminated or truncated
-    env.close()
-    return total / episodes
+    return gym_bridge.random_return(make_env_fn(case)(), episodes, seed)
 
 
 def verdicts(ours: np.ndarray, sb3: np.ndarray, margin: float) -> dict[str, Any]:
