@@ -114,7 +114,10 @@ def validation_table(folder: Path, profile: str) -> tables.Table | None:
             row[f"{name} seeds"] = str(s["seeds"]) if s else "0"
             row[f"{name} wall s"] = f"{s['wall_s']:.0f}" if s else tables.MISSING
         zoo = line.get("zoo")
-        row["rl-zoo (published)"] = f"{zoo['mean']:.1f} ({zoo['steps']})" if zoo else "not published"
+        if "zoo" not in line:  # a summary stored before the column existed: not read, not "not published"
+            row["rl-zoo (published)"] = tables.MISSING
+        else:
+            row["rl-zoo (published)"] = f"{zoo['mean']:.1f} ({zoo['steps']})" if zoo else "not published"
         difference = line.get("difference")
         row["ours - SB3 [90% CI]"] = (
             f"{difference['value']:.1f} [{difference['ci90'][0]:.1f}, {difference['ci90'][1]:.1f}]"
@@ -122,7 +125,12 @@ def validation_table(folder: Path, profile: str) -> tables.Table | None:
             else tables.MISSING
         )
         row["margin"] = f"{line['margin']:.1f}" if line.get("margin") else tables.MISSING
-        row["equivalent (TOST)"] = line.get("verdict", "not run")
+        # A summary stored before the TOST verdict (no margin) carries the old rule's "ok" / "worse",
+        # which said "ok" for a policy one std worse: shown as that, never as an equivalence.
+        verdict = line.get("verdict", "not run")
+        if verdict != "not run" and not line.get("margin"):
+            verdict = f"old rule ({verdict}): rerun"
+        row["equivalent (TOST)"] = verdict
         row["non-inferior"] = line.get("non_inferiority", tables.MISSING)
         rows.append(row)
     columns = list(rows[0]) if rows else ["case"]
