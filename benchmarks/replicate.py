@@ -25,7 +25,7 @@ OSError later (a full disk) is one error line naming the path.
 A full replicate (no --only, no --method) then runs the Gymnasium studies at the same profile, one
 run after another: the thesis study on Reacher (thesis-reacher, results in RESULTS/thesis, its
 report in REPORT_DIR/thesis) and the validation against Stable-Baselines3 (TD3 and PPO on
-Pendulum-v1; every case at paper; seeds 0-4, RESULTS/validation); they resume the same way,
+Pendulum-v1; every case at paper; seeds 0-9, RESULTS/validation); they resume the same way,
 their estimated cost is printed with the grid's, and the main report shows their claims and
 table. --no-gymnasium leaves them out.
 
