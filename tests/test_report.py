@@ -483,5 +483,7 @@ def test_thesis_claims_and_the_sb3_validation_join_the_main_report(stored):
     assert counts.loc["thesis (Reacher)", "holds"] >= 1
     report = (out / "report.md").read_text()
     section = report.split("## Gymnasium tasks", 1)[1].split("\n## ", 1)[0]
-    assert "profile smoke" in section and "pendulum-td3" in section and "| ok |" in section
+    # the fixture's summary is in the format stored before the TOST verdict (no margin): its "ok" is
+    # the old rule's and must not read as an equivalence
+    assert "profile smoke" in section and "pendulum-td3" in section and "| old rule (ok): rerun |" in section
     assert (out / "tables" / "validation_quick.csv").exists()
