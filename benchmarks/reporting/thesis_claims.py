@@ -584,12 +584,7 @@ def judge_equivalence(
     weights = [w for _, w in comparison.terms]
     estimate = contrast(samples, weights)
     code = int(stats.equivalence_decisions(estimate.value, estimate.se, estimate.df, margin))
-    if estimate.se > 0:
-        below = scipy_stats.t.sf((estimate.value + margin) / estimate.se, estimate.df)
-        above = scipy_stats.t.sf((margin - estimate.value) / estimate.se, estimate.df)
-        p = float(max(below, above))
-    else:
-        p = 0.0 if abs(estimate.value) < margin else 1.0 if estimate.se == 0 else math.nan
+    p = float(stats.decision_p_values(Direction.EQUIVALENT, estimate.value, estimate.se, estimate.df, margin)[0])
     return ComparisonResult(
         comparison=comparison,
         statistic=statistic,
