@@ -246,6 +246,23 @@ def test_the_pick_is_made_on_validation_not_on_test():
     assert why.best_per_setting(_runs(HAND))[1] == []  # no validation curve at all: no pick
 
 
+def test_a_planner_without_a_validation_curve_is_counted_and_named_not_picked():
+    """Under the common protocol DQL has test runs but no validation curve: the pick is made among
+    the other three, the Bonferroni level still counts all four, and the table and the sentence
+    say that one of the four could not be picked (so the pick does not read as "best of 4")."""
+    table, per_setting = why.best_per_setting(hand_tables())
+    common = next(item for item in per_setting if item["setting"] == "common protocol")
+    first = next(item for item in per_setting if item["setting"] == "first frame of each track")
+    assert (common["candidates"], common["unpickable"]) == (4, 1)
+    assert common["confidence"] == pytest.approx(1 - 0.05 / 4)
+    assert first["unpickable"] == 0  # every first-frame planner logged a validation curve
+    column = "best learned planner (picked on validation)"
+    labels = dict(zip(table.display["setting"], table.display[column]))
+    assert labels["common protocol"] == "TD3-VTM (of 4; 1 without a validation curve, never picked)"
+    assert labels["first frame of each track"] == "TD3-VTM (of 4)"
+    assert "(of 4; 1 without a validation curve, never picked) is TD3-VTM" in why._pick_sentence(common, "the pick")
+
+
 def test_the_claims_matrix_reads_each_claim_under_each_setting():
     claim = next(claim for claim in CLAIMS if claim.id == "td3-fig5-ours")  # TD3-VTM > TRPO
     moved = why.claim_under(claim, SETTINGS["first-frame"])

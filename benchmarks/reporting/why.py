@@ -219,7 +219,8 @@ def setting_pick(rows: Sequence[dict]) -> dict | None:
         return None
     confidence = bonferroni(len(rows))
     verdict = judge(best["values"], best["random"], confidence)
-    return {"best": best, "candidates": len(rows), "confidence": confidence, **verdict}
+    unpickable = sum(1 for row in rows if not row["validation"].size)
+    return {"best": best, "candidates": len(rows), "unpickable": unpickable, "confidence": confidence, **verdict}
 
 
 def overall_pick(rows: Sequence[dict]) -> dict | None:
@@ -326,6 +327,7 @@ def _item(pick: dict, arm: str) -> dict:
         "setting": best["setting"].label,
         "best learned": best["method"],
         "candidates": pick["candidates"],
+        "unpickable": pick["unpickable"],
         "confidence": confidence,
         "validation": best["validation"].mean(),
         "accuracy": best["values"].mean(),
@@ -363,7 +365,7 @@ def _display(item: dict) -> dict:
     return {
         "arm": item["arm"],
         "setting": item["setting"],
-        "best learned planner (picked on validation)": f"{item['best learned']} (of {item['candidates']})",
+        "best learned planner (picked on validation)": f"{item['best learned']} ({_of(item)})",
         "validation at T": number(item["validation"]),
         "test accuracy at T": number(item["accuracy"]),
         "random": number(item["random"]),
@@ -498,11 +500,21 @@ def _mean_gap(rows: list[dict], setting: Setting) -> float:
     return float(np.mean(gaps)) if gaps else math.nan
 
 
+def _of(item: dict) -> str:
+    """"of N", and how many of the N could not be picked: a planner whose runs logged no validation
+    curve is compared (it counts in the Bonferroni level) but never picked, so a pick among the
+    others is not "the best of N"."""
+    unpickable = item.get("unpickable", 0)
+    if not unpickable:
+        return f"of {item['candidates']}"
+    return f"of {item['candidates']}; {unpickable} without a validation curve, never picked"
+
+
 def _pick_sentence(item: dict, what: str) -> str:
     """One pick's numbers in words: against random, the best blind policy and the label-free ceiling."""
     gap = item["gap_closed"]
     text = (
-        f"{item['arm'].capitalize()} arm, {what} (of {item['candidates']}) is {item['best learned']}"
+        f"{item['arm'].capitalize()} arm, {what} ({_of(item)}) is {item['best learned']}"
         + f" ({item['accuracy']:.3f} at k = T; random {item['random']:.3f}: {item['difference']:+.3f}, "
         f"{item['confidence']:.2%} CI {interval(item['ci_low'], item['ci_high'])}, {item['verdict']})"
     )
