@@ -257,7 +257,7 @@ def test_a_planner_without_a_validation_curve_is_counted_and_named_not_picked():
     assert common["confidence"] == pytest.approx(1 - 0.05 / 4)
     assert first["unpickable"] == 0  # every first-frame planner logged a validation curve
     column = "best learned planner (picked on validation)"
-    labels = dict(zip(table.display["setting"], table.display[column]))
+    labels = dict(zip(table.display["setting"], table.display[column], strict=True))
     assert labels["common protocol"] == "TD3-VTM (of 4; 1 without a validation curve, never picked)"
     assert labels["first frame of each track"] == "TD3-VTM (of 4)"
     assert "(of 4; 1 without a validation curve, never picked) is TD3-VTM" in why._pick_sentence(common, "the pick")
