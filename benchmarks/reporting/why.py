@@ -501,7 +501,7 @@ def _mean_gap(rows: list[dict], setting: Setting) -> float:
 
 
 def _of(item: dict) -> str:
-    """"of N", and how many of the N could not be picked: a planner whose runs logged no validation
+    """The text "of N", and how many of the N could not be picked: a planner whose runs logged no validation
     curve is compared (it counts in the Bonferroni level) but never picked, so a pick among the
     others is not "the best of N"."""
     unpickable = item.get("unpickable", 0)
