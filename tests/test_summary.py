@@ -55,6 +55,39 @@ def test_findings_are_computed_from_the_runs():
     assert lines[-1].startswith("Claims (per claim and arm): ")
 
 
+def test_findings_read_the_best_blind_policy_and_the_label_free_ceiling():
+    """With the best blind policy and the label-free ceilings stored, the first finding counts the
+    planners beating the best blind policy (the same Holm rule), and the k = T line measures the
+    best policy against the better label-free ceiling (not the oracle, which reads the label)."""
+    levels = {
+        **LEVELS,
+        ("best_blind", "default"): [0.75, 0.76, 0.74],
+        ("every_frame", "default"): [0.85, 0.85, 0.85],
+        ("even_sweep", "default"): [0.88, 0.90, 0.89],
+    }
+    rows = [
+        {"method": m, "variant": v, "arm": "left", "seed": seed, "k": k, "accuracy": 0.4 if k == 0 else level}
+        for (m, v), values in levels.items()
+        for seed, level in enumerate(values)
+        for k in range(HORIZON + 1)
+    ]
+    curves = pd.DataFrame(columns=["method", "variant", "arm", "seed", "step", "metric", "value"])
+    results = ResultTables.from_long(pd.DataFrame(rows), curves)
+    lines = summary.findings(results, ["left"], evaluate_claims(results))
+    # TD3-VTM 0.81 against the best blind 0.75 (std 0.01 each, 3 seeds): t = 7.3 with 4 df, p < 0.01,
+    # decisive after Holm over 2; DQL 0.61 is below it.
+    assert "; 1 of 2 beat the best blind policy (picked on validation, 0.750; the same test: TD3-VTM)" in lines[0]
+    # k = T: of the 5 policies (2 planners, random, single view, best blind) TD3-VTM is highest (0.810);
+    # the better ceiling is the even sweep (0.890), 0.080 above it; the oracle is named beside, not used.
+    gap = stats.contrast(
+        [np.array(levels[("even_sweep", "default")]), np.array(levels[("td3_vtm", "ours")])], [1, -1], confidence=0.99
+    )
+    assert "the highest of 5 policies is TD3-VTM with 0.810" in lines[1]
+    assert "the better label-free ceiling, Even sweep (label-free ceiling), reaches 0.890" in lines[1]
+    assert f"{gap.value:+.3f} (95% CI [{gap.ci_low:.3f}, {gap.ci_high:.3f}]" in lines[1]
+    assert "the oracle, which peeks at the true object, reaches 0.960" in lines[1]
+
+
 def test_planners_beating_random_are_counted_after_holm():
     """Two planners each 0.027 above random with p 0.03 alone: Holm doubles the smaller p, so
     neither counts; one planner alone would."""

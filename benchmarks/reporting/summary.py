@@ -182,6 +182,42 @@ def beating_random(learned: Sequence[Measured], random: Measured) -> list[bool]:
     return [bool(code == 1) for code in codes]
 
 
+def _against_ceilings(every: Sequence[Measured], measured: dict[str, Measured], arm: str, horizon: int) -> list[str]:
+    """The best policy at k = T (a planner or a blind baseline: neither a label-free ceiling nor
+    the oracle) against the better label-free ceiling where one is stored (the gap that matters is
+    to what seeing the object without its label allows), the oracle beside it; without a ceiling,
+    the gap to the oracle (an upper bound that reads the label)."""
+    honest = [m for m in every if not m.entry.cheats]
+    policies = [m for m in honest if m.entry.method not in catalog.LABEL_FREE_CEILINGS]
+    ceilings = [measured[name] for name in catalog.LABEL_FREE_CEILINGS if name in measured]
+    oracle = next((m for m in every if m.entry.cheats), None)
+    if not ceilings:
+        if oracle is None or not honest:
+            return []
+        best = max(honest, key=lambda m: m.at_t.mean())
+        gap = _difference(oracle.at_t, best.at_t, len(honest)).replace("+", "", 1)
+        return [
+            f"{arm} arm, accuracy at k = {horizon}: the highest of {len(honest)} configurations is "
+            f"{best.entry.label} with {best.at_t.mean():.3f}, {gap} below the oracle's {oracle.at_t.mean():.3f} "
+            "(picked on these runs, so the gap is biased downward; the oracle peeks at the true object: an upper "
+            "bound, not a rival)."
+        ]
+    if not policies:
+        return []
+    best = max(policies, key=lambda m: m.at_t.mean())
+    ceiling = max(ceilings, key=lambda m: m.at_t.mean())
+    gap = _difference(ceiling.at_t, best.at_t, len(policies))
+    oracle_text = (
+        f"; the oracle, which peeks at the true object, reaches {oracle.at_t.mean():.3f}" if oracle is not None else ""
+    )
+    return [
+        f"{arm} arm, accuracy at k = {horizon}: the highest of {len(policies)} policies is {best.entry.label} with "
+        f"{best.at_t.mean():.3f}; the better label-free ceiling, {ceiling.entry.label}, reaches "
+        f"{ceiling.at_t.mean():.3f} ({gap} above it; a level a policy may pass, not a bound){oracle_text} "
+        "(picked on these runs, so the gap is biased downward)."
+    ]
+
+
 def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[ClaimResult]) -> list[str]:
     """Three to five sentences computed from the results: which learned planners beat random and by
     how much, how far the best is from the oracle, what planning adds over the first view, and what
@@ -205,24 +241,26 @@ def findings(tables: ResultTables, arms: Sequence[str], claim_results: Sequence[
             best = max(learned, key=lambda m: m.values.mean())
             named = f": {', '.join(beating)}" if beating else ""
             untested = f"; {len(single)} with one seed not tested ({ONE_SEED})" if single else ""
+            blind = measured.get("best_blind")
+            against_blind = ""
+            if blind is not None:
+                over_blind = [
+                    m.entry.label for m, beats in zip(learned, beating_random(learned, blind), strict=True) if beats
+                ]
+                named_blind = f": {', '.join(over_blind)}" if over_blind else ""
+                against_blind = (
+                    f"; {len(over_blind)} of {len(learned)} beat the best blind policy (picked on validation, "
+                    f"{blind.values.mean():.3f}; the same test{named_blind})"
+                )
             lines.append(
                 f"{where}: {len(beating)} of {len(learned)} learned planners beat uniform random moves (Welch's test "
-                f"of the difference, Holm-adjusted across the {len(learned)} planners{named}{untested}); the highest "
-                f"mean, {best.entry.label}, scores {best.values.mean():.3f} against random's "
+                f"of the difference, Holm-adjusted across the {len(learned)} planners{named}{untested})"
+                f"{against_blind}; "
+                f"the highest mean, {best.entry.label}, scores {best.values.mean():.3f} against random's "
                 f"{random.values.mean():.3f}: {_difference(best.values, random.values, len(learned))}; picked on "
                 "these runs, so the estimate is biased upward by the pick."
             )
-        honest = [m for m in every if not m.entry.cheats]
-        oracle = next((m for m in every if m.entry.cheats), None)
-        if oracle is not None and honest:
-            best = max(honest, key=lambda m: m.at_t.mean())
-            gap = _difference(oracle.at_t, best.at_t, len(honest)).replace("+", "", 1)
-            lines.append(
-                f"{arm} arm, accuracy at k = {horizon}: the highest of {len(honest)} configurations is "
-                f"{best.entry.label} with {best.at_t.mean():.3f}, {gap} below the oracle's {oracle.at_t.mean():.3f} "
-                "(picked on these runs, so the gap is biased downward; the oracle peeks at the true object: an upper "
-                "bound, not a rival)."
-            )
+        lines.extend(_against_ceilings(every, measured, arm, horizon))
         single = measured.get("single_view")
         if single is not None and random is not None:
             lines.append(
