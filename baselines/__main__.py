@@ -4,7 +4,7 @@ policy of each protocol setting (picked on the validation split) and the label-f
     python -m baselines --dataset synth --arm left [--max-starts 2000] [--grid-step 32]
 
 The protocol settings are those of the why-studies that change what a blind policy meets (their
-evaluation fields; ``benchmarks.settings`` names them): the common protocol, first frames of each
+evaluation fields; ``benchmarks.definitions.settings`` names them): the common protocol, first frames of each
 track as starts, revisits that add no evidence, and targets that wrap at track ends.
 """
 
@@ -47,7 +47,7 @@ BASELINES = {
     "oracle (cheats)": Oracle,
 }
 
-#: The protocol settings' evaluation fields (as ``benchmarks.settings`` defines them).
+#: The protocol settings' evaluation fields (as ``benchmarks.definitions.settings`` defines them).
 PROTOCOL_SETTINGS = {
     "common protocol": {},
     "first frame of each track": {"starts": "first_frame"},

@@ -2,11 +2,11 @@
 
 Shared definitions:
 
-- :mod:`benchmarks.catalog`: the one registry: learning methods and baselines behind one interface;
-- :mod:`benchmarks.profiles`: ``smoke`` / ``quick`` / ``paper`` (budgets, seeds, arms, starts);
-- :mod:`benchmarks.studies`: every figure of the papers as a named study of (method, variant).
+- :mod:`benchmarks.definitions.catalog`: the one registry: learning methods and baselines behind one interface;
+- :mod:`benchmarks.definitions.profiles`: ``smoke`` / ``quick`` / ``paper`` (budgets, seeds, arms, starts);
+- :mod:`benchmarks.definitions.studies`: every figure of the papers as a named study of (method, variant).
 
-The results seam, :mod:`benchmarks.results`: the one module that writes and reads stored runs.
+The results seam, :mod:`benchmarks.store.results`: the one module that writes and reads stored runs.
 
 The running wing (:mod:`benchmarks.running`: ``grid``, ``executors``) with its commands
 ``python -m benchmarks.replicate`` and ``python -m benchmarks.ablation``; the reporting wing

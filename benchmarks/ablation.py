@@ -19,8 +19,8 @@ import importlib
 import sys
 
 from aorbench.errors import OneLineParser, cli_entry
+from benchmarks.definitions.studies import STUDIES, StudyUnavailable, get_study, resolve
 from benchmarks.replicate import add_grid_arguments, run_cli
-from benchmarks.studies import STUDIES, StudyUnavailable, get_study, resolve
 
 #: Studies on Gymnasium tasks, outside the viewpoint-planning grid: name -> (module, what it replicates).
 #: Each module has its own ``main(argv)`` taking ``--profile smoke|quick|paper``.

@@ -30,7 +30,7 @@ from benchmarks.reporting import stats
 from benchmarks.reporting.claims import budget_fractions, evaluate_claims
 from benchmarks.reporting.figures import configuration_entries, report_curve_metrics
 from benchmarks.reporting.tables import MISSING, ONE_SEED, Table, interval, number, per_seed_mean_accuracy
-from benchmarks.results import StoredResults, read_results
+from benchmarks.store.results import StoredResults, read_results
 
 
 @dataclass(frozen=True)

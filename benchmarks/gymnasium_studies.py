@@ -20,8 +20,8 @@ from pathlib import Path
 
 from aorbench.errors import AorError
 from benchmarks import validation
-from benchmarks.thesis_study import PROFILES as THESIS_PROFILES
-from benchmarks.thesis_study import Cell, all_cells, budget
+from benchmarks.definitions.gymnasium.thesis_definition import PROFILES as THESIS_PROFILES
+from benchmarks.definitions.gymnasium.thesis_definition import Cell, all_cells, budget
 
 THESIS_STUDY = "thesis-reacher"
 VALIDATION_STUDY = "validation"

@@ -60,31 +60,10 @@ from aorbench.config import parse_overrides
 from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, ConfigError, DataError, OneLineParser, check_output_folder, cli_entry
 from aorbench.nn import set_threads
-from benchmarks import catalog, gymnasium_studies, settings
-from benchmarks.profiles import PROFILES, Profile, get_profile
-from benchmarks.results import (
-    DEFAULT_RESULTS,
-    ESTIMATES_SUBFOLDER,
-    RUNS_SUBFOLDER,
-    SCHEDULING_GOAL,
-    CorruptRun,
-    RunKey,
-    append_session,
-    estimate_path,
-    estimated_runs,
-    export_tables,
-    is_complete,
-    load_run_training,
-    load_runs,
-    remove_stale_partials,
-    run_folders,
-    scheduling_floor,
-    scheduling_ratio,
-    stored_config,
-    verify_folder,
-    write_estimate,
-    write_run,
-)
+from benchmarks import gymnasium_studies
+from benchmarks.definitions import catalog, settings
+from benchmarks.definitions.profiles import PROFILES, Profile, get_profile
+from benchmarks.definitions.studies import STUDIES, Study, get_study
 from benchmarks.running.executors import (
     RunFailure,
     check_address,
@@ -107,7 +86,29 @@ from benchmarks.running.grid import (
     split_overrides,
     with_precision,
 )
-from benchmarks.studies import STUDIES, Study, get_study
+from benchmarks.store.results import (
+    DEFAULT_RESULTS,
+    ESTIMATES_SUBFOLDER,
+    RUNS_SUBFOLDER,
+    SCHEDULING_GOAL,
+    CorruptRun,
+    RunKey,
+    append_session,
+    estimate_path,
+    estimated_runs,
+    export_tables,
+    is_complete,
+    load_run_training,
+    load_runs,
+    remove_stale_partials,
+    run_folders,
+    scheduling_floor,
+    scheduling_ratio,
+    stored_config,
+    verify_folder,
+    write_estimate,
+    write_run,
+)
 from data.registry import DATASETS, load_dataset
 
 DEFAULT_REPORT_DIR = Path("paper_tables")

@@ -48,14 +48,16 @@ from aorbench.dataset import BeliefDataset
 from aorbench.errors import AorError, DataError, OneLineParser, check_output_folder, cli_entry
 from aorbench.evaluate import EvalConfig
 from aorbench.tracks import TrackSet
-from benchmarks import catalog, results
-from benchmarks.profiles import PROFILES
-from benchmarks.reporting import docs_blocks, figures, tables, thesis_report, why
+from benchmarks.definitions import catalog
+from benchmarks.definitions.profiles import PROFILES
+from benchmarks.definitions.studies import STUDIES, Study, StudyUnavailable, resolve
+from benchmarks.reporting import docs_blocks, figures, tables, why
 from benchmarks.reporting.claims import budget_fractions, evaluate_claims
 from benchmarks.reporting.figures import FigureOutput
+from benchmarks.reporting.gymnasium import thesis_report
 from benchmarks.reporting.tables import Table
-from benchmarks.results import StoredResults
-from benchmarks.studies import STUDIES, Study, StudyUnavailable, resolve
+from benchmarks.store import results
+from benchmarks.store.results import StoredResults
 from data.germs import load_germs
 from data.rendered_report import contact_sheet
 from data.store import cache_root, load

@@ -5,11 +5,11 @@
     python -m benchmarks.thesis --profile paper --cells 'dqn-feature-*,ddpg-*-continuous' --dry-run
 
 Every cell of Tables 6.1-6.4 (algorithm x observation x N) is trained with the suite's own
-methods through :class:`aorbench.gym_bridge.GymVecEnv` on :func:`aorbench.reacher.make_reacher`,
+methods through :class:`aorbench.gymnasium.gym_bridge.GymVecEnv` on :func:`aorbench.gymnasium.reacher.make_reacher`,
 with the thesis's networks and hyper-parameters (its Tables 5.1-5.8; gaps filled as
 :data:`INTERPRETATIONS` says): DQN is :mod:`methods.dql`, DDPG is :mod:`methods.td3_vtm`'s
-``ddpg`` variant, PPO is :mod:`methods.ppo`. A run stores every training episode's return (the
-learning curve) with what the policy did in each (:class:`aorbench.reacher.EpisodeQuality`), the
+``ddpg`` variant, PPO is :mod:`methods.gymnasium.ppo`. A run stores every training episode's return (the
+learning curve) with what the policy did in each (:class:`aorbench.gymnasium.reacher.EpisodeQuality`), the
 greedy return of ``Profile.eval_episodes`` episodes on held-out targets with the same measures,
 its wall time and, for ``detection``, the detector's counts over every training step; a finished
 run is never redone. Each run stores its protocol (:func:`protocol`: the variant's action values,
@@ -20,7 +20,7 @@ Results: ``--results R`` stores the runs in ``R/thesis/<profile>`` (``R/thesis/<
 for a named variant, e.g. ``--variant range-3``, the thesis code's -3..3 action values) and writes
 the report to ``--report-dir``; ``--out`` (the thesis folder itself, ``R/thesis``) is deprecated.
 ``--dry-run`` lists the runs to do with their estimated core-seconds (from stored runs' measured
-seconds per step) and trains nothing. The report (:mod:`benchmarks.reporting.thesis_report`)
+seconds per step) and trains nothing. The report (:mod:`benchmarks.reporting.gymnasium.thesis_report`)
 builds the tables beside the thesis's numbers, the figures and the claims.
 
 Profiles: ``smoke`` (CI: one seed, a few hundred steps, one cell per table plus one detection run
@@ -30,7 +30,8 @@ and two pixel runs, DQN's and PPO's, on 40x40 frames), ``quick`` (every cell, 2 
 CPU time per step measured under load on 2026-12-17, 20 minutes with its two workers), ``paper``
 (the thesis's 5 seeds 1, 2, 4, 8, 10, 1e5 steps as its code's scripts and published curves support,
 PPO continuous 5e5, 256x256 frames, a pixel replay of 20,000 transitions). DQN and DDPG update
-from the same warm-up in every cell of a table (:func:`~benchmarks.thesis_study.warmup`). Runs
+from the same warm-up in every cell of a table
+(:func:`~benchmarks.definitions.gymnasium.thesis_definition.warmup`). Runs
 train in parallel processes (``--workers``, default one per core; smoke: 1), each single-threaded.
 """
 
@@ -52,9 +53,8 @@ import numpy as np
 import torch
 
 from aorbench.errors import AorError, cli_entry
-from aorbench.gym_bridge import GymVecEnv
-from aorbench.nn import set_threads
-from aorbench.reacher import (
+from aorbench.gymnasium.gym_bridge import GymVecEnv
+from aorbench.gymnasium.reacher import (
     DetectedTarget,
     EpisodeQuality,
     ReacherConfig,
@@ -63,8 +63,9 @@ from aorbench.reacher import (
     make_reacher,
     random_return,
 )
+from aorbench.nn import set_threads
 from aorbench.record import TrainingRecord
-from benchmarks.thesis_study import (
+from benchmarks.definitions.gymnasium.thesis_definition import (
     BINS,
     DEFAULT_VARIANT,
     EVAL_SEED_OFFSET,
@@ -87,7 +88,7 @@ def train_cell(
     """Train the cell's method (the thesis's settings, :data:`INTERPRETATIONS`) on ``env``: a pixel
     cell's replay holds at most ``pixel_buffer`` transitions, DQN and DDPG update from ``warm``
     stored transitions on (default: a quarter of ``steps``, at most 1,000; a profile passes
-    :func:`~benchmarks.thesis_study.warmup`)."""
+    :func:`~benchmarks.definitions.gymnasium.thesis_definition.warmup`)."""
     record = TrainingRecord()
     pixels = cell.observation == "pixels"
     capacity = min(1_000_000, pixel_buffer) if pixels else 1_000_000
@@ -142,7 +143,7 @@ def train_cell(
             log_every=max(steps // 10, 1),
         )
         return td3_vtm.train(env, config, seed, record)
-    from methods import ppo
+    from methods.gymnasium import ppo
 
     config = ppo.Config(
         actor_activation="relu" if cell.bins else "tanh",
@@ -194,7 +195,8 @@ def protocol(profile: Profile, variant: str = DEFAULT_VARIANT) -> dict[str, Any]
 def greedy_act(policy: Any):
     """``obs -> actions`` of the trained policy without exploration: DQN's argmax Q (whatever its
     epsilon), DDPG's actor (no noise), PPO's mean or most probable action."""
-    from methods import dql, ppo
+    from methods import dql
+    from methods.gymnasium import ppo
 
     if isinstance(policy, dql.EpsilonGreedyPolicy):
         return lambda obs: policy.q(obs).argmax(-1)
@@ -212,7 +214,7 @@ EVAL_BATCH = 10
 def evaluate_greedy(act, make_env, episodes: int, seed: int) -> dict[str, Any]:
     """``episodes`` episodes under ``act`` (episode j on an env seeded ``seed + j``, at most
     :data:`EVAL_BATCH` side by side): their returns and what the policy did in each
-    (:class:`~aorbench.reacher.EpisodeQuality`), and the detector's counts where it runs."""
+    (:class:`~aorbench.gymnasium.reacher.EpisodeQuality`), and the detector's counts where it runs."""
     out: dict[str, Any] = {"returns": [], "quality": []}
     counts = {"steps": 0, "fallbacks": 0}
     detects = False
@@ -441,7 +443,7 @@ def run_study(
         report["wall_s"] = time.perf_counter() - start
         detection_path.write_text(json.dumps(report))
         print(f"detection: {report['detection_rate']:.3f} found, mean error {report['mean_error_m'] * 1000:.2f} mm")
-    from benchmarks.reporting import thesis_report
+    from benchmarks.reporting.gymnasium import thesis_report
 
     failed_dir = runs / thesis_report.FAILED_SUBFOLDER
     pending = [(c, s) for c in cells for s in profile.seeds if not (runs / f"{c.name}-seed{s}.json").exists()]

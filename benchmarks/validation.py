@@ -7,7 +7,7 @@
 A gap between our implementation and SB3's at the same budget, networks, hyper-parameters and
 seeds is a bug in code the viewpoint-planning results rest on (the replay buffer, the TD3/DDPG
 update, the PPO loss), so each case trains both on the same task through the same
-evaluation: ours through :class:`aorbench.gym_bridge.GymVecEnv`, SB3 on the same Gymnasium env.
+evaluation: ours through :class:`aorbench.gymnasium.gym_bridge.GymVecEnv`, SB3 on the same Gymnasium env.
 A case's hyper-parameters are one dict each side reads (SB3 scales action noise by the action
 bound, ours takes it in action units: the case converts). What differs and cannot be matched is
 in :data:`DIFFERENCES`.
@@ -16,7 +16,7 @@ Both sides warm up the same way: SB3's off-policy algorithms act uniformly at ra
 ``learning_starts`` steps, ours act with the untrained actor plus noise (TD3-VTM's Algorithm 1),
 so SB3's side here is subclassed to act as ours does (:class:`SameWarmUp`). The ``thesis-*``
 cases are the thesis's own settings on its Reacher (Gymnasium's ``Reacher-v5``, 128 steps, both
-reward weights 1: :func:`aorbench.reacher.make_reacher`): DQN 64-32-16 at lr 1e-4 on N = 5 values
+reward weights 1: :func:`aorbench.gymnasium.reacher.make_reacher`): DQN 64-32-16 at lr 1e-4 on N = 5 values
 per joint over [-1, 1], DDPG 400-300 with tau 1e-3 and its two learning rates, PPO with Table 5.8's
 hyper-parameters.
 
@@ -52,9 +52,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from aorbench import gym_bridge
 from aorbench.errors import AorError, cli_entry
-from aorbench.gym_bridge import GymVecEnv
+from aorbench.gymnasium import gym_bridge
+from aorbench.gymnasium.gym_bridge import GymVecEnv
 from aorbench.nn import set_threads
 from aorbench.record import TrainingRecord
 from benchmarks.reporting import stats
@@ -124,12 +124,12 @@ class Case:
     num_envs: int = 1
     discrete_bins: int = 0
     """> 0: each action dimension discretised into this many values (gymnasium DiscretizeAction; on the
-    thesis's Reacher, aorbench.reacher's product space over [-1, 1])."""
+    thesis's Reacher, aorbench.gymnasium.reacher's product space over [-1, 1])."""
     make_kwargs: dict[str, Any] = field(default_factory=dict)
 
 
 THESIS_ENV = "thesis-reacher"
-"""The env id of the thesis cases: aorbench.reacher.make_reacher (Reacher-v5, 128 steps, weights 1)."""
+"""The env id of the thesis cases: aorbench.gymnasium.reacher.make_reacher (Reacher-v5, 128 steps, weights 1)."""
 
 
 #: SB3's TD3 defaults but 64-64 networks and batch 128 (5x cheaper updates on a shared 2-core machine).
@@ -274,7 +274,7 @@ def make_env_fn(case: Case):
 
     def make() -> gymnasium.Env:
         if case.env_id == THESIS_ENV:
-            from aorbench.reacher import ReacherConfig, make_reacher
+            from aorbench.gymnasium.reacher import ReacherConfig, make_reacher
 
             kind = "discrete" if case.discrete_bins else "continuous"
             return make_reacher(ReacherConfig(actions=kind, bins=case.discrete_bins or 5))
@@ -320,7 +320,7 @@ def train_ours(case: Case, steps: int, seed: int, env: GymVecEnv):
         )
         return td3_vtm.train(env, config, seed, TrainingRecord())
     if case.algo == "ppo":
-        from methods import ppo
+        from methods.gymnasium import ppo
 
         config = ppo.Config(
             actor_hidden=tuple(p["hidden"]),

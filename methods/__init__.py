@@ -28,7 +28,7 @@ A method module exposes:
   PPO-DE's names its Table 2 components there). Generic code never special-cases a method.
 
 Adding a method is one module plus one line in :data:`METHOD_MODULES`. This table is the
-registration, not a registry: :mod:`benchmarks.catalog` is the one place that looks methods up
+registration, not a registry: :mod:`benchmarks.definitions.catalog` is the one place that looks methods up
 (and checks a module against this contract).
 """
 

@@ -32,7 +32,7 @@ the rest. See :data:`INTERPRETATIONS` for every choice the sources leave open, a
 :func:`q_diagnostics` for whether a trained Q depends on the state.
 
 On an env that declares image observations (a 3-D ``observation_shape``, e.g. the thesis's
-Reacher on pixels through :mod:`aorbench.gym_bridge`), ``trunk`` puts a CNN of
+Reacher on pixels through :mod:`aorbench.gymnasium.gym_bridge`), ``trunk`` puts a CNN of
 :mod:`aorbench.cnn` before the hidden layers, and the replay keeps the frames as uint8
 (:class:`aorbench.replay.Frames`). The default, ``trunk="mlp"``, is the network above.
 """

@@ -27,7 +27,7 @@ rho before the buffer is full, the scale of the critic's action input, the maxim
 transitions, parallel episodes and transitions per update.
 
 On an env that declares image observations (a 3-D ``observation_shape``, e.g. the thesis's
-Reacher on pixels through :mod:`aorbench.gym_bridge`), ``trunk`` gives the actor and each critic
+Reacher on pixels through :mod:`aorbench.gymnasium.gym_bridge`), ``trunk`` gives the actor and each critic
 its own CNN of :mod:`aorbench.cnn` before the hidden layers (the critic's action joins the CNN's
 512 features), and the buffer keeps the frames as uint8 (:class:`aorbench.replay.Frames`). The
 default, ``trunk="mlp"``, is the paper's networks above.
@@ -397,7 +397,7 @@ class TD3VTM:
 
     Actions are kept normalised to [-1, 1] inside (the actor's tanh); the environment sees them
     times ``action_scale``, the env's declared ``action_high`` (512 joint units, sec. 4.2.1). An
-    env may declare ``action_dim`` > 1 (e.g. a Gymnasium task through :mod:`aorbench.gym_bridge`);
+    env may declare ``action_dim`` > 1 (e.g. a Gymnasium task through :mod:`aorbench.gymnasium.gym_bridge`);
     the viewpoint-planning env has one joint and declares none.
     """
 

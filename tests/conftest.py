@@ -168,7 +168,7 @@ class TinyImageEnv:
 @pytest.fixture
 def tiny_image_env():
     """A GymVecEnv of 2 copies of :class:`TinyImageEnv` (``actions`` discrete or continuous)."""
-    from aorbench.gym_bridge import GymVecEnv
+    from aorbench.gymnasium.gym_bridge import GymVecEnv
 
     def build(actions: str = "discrete"):
         return GymVecEnv(lambda: TinyImageEnv.make(actions), num_envs=2, seed=0, horizon=8)

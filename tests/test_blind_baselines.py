@@ -13,7 +13,7 @@ from aorbench.errors import ConfigError
 from aorbench.evaluate import EvalConfig, evaluate, even_sweep_views, every_frame_views, fuse_views
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from benchmarks import catalog
+from benchmarks.definitions import catalog
 from tests.conftest import make_dataset
 
 # three_class_tracks (conftest): track 0 at positions 0, 100, 200, 300 (label 0) with beliefs
@@ -101,7 +101,7 @@ def test_best_blind_scores_every_member_on_the_validator_and_records_its_pick():
 
 
 def test_best_blind_validates_under_the_settings_protocol_but_reads_no_state():
-    from benchmarks.profiles import get_profile
+    from benchmarks.definitions.profiles import get_profile
     from benchmarks.running.grid import DatasetRef, resolve_run
 
     entry = catalog.get_entry("best_blind")

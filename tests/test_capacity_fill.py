@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pandas as pd
 
+from benchmarks.definitions.studies import STUDIES, resolve
 from benchmarks.reporting.tables import buffer_fill_table
-from benchmarks.studies import STUDIES, resolve
 
 
 def fill_curve(total: int, capacity: int, every: int) -> pd.DataFrame:

@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks import catalog
+from benchmarks.definitions import catalog
 from benchmarks.reporting.claims import CLAIMS, ETRPO_REWARD, evaluate_claims, resolve_variant
 from benchmarks.reporting.stats import Verdict
-from benchmarks.results import ResultTables
+from benchmarks.store.results import ResultTables
 
 HORIZON = 4
 ETRPO = ("etrpo", resolve_variant("etrpo", None))
@@ -365,7 +365,7 @@ def test_etrpo_claims_are_judged_on_its_own_horizon():
 
 
 def test_running_a_figures_study_alone_runs_every_configuration_its_claims_need():
-    from benchmarks.studies import STUDIES, resolve
+    from benchmarks.definitions.studies import STUDIES, resolve
 
     prefixes = {"TD3-VTM": "TD3-VTM", "PPO-DE": "PPO-DE", "E-TRPO": "E-TRPO"}
     for c in CLAIMS:
@@ -379,7 +379,7 @@ def test_running_a_figures_study_alone_runs_every_configuration_its_claims_need(
 
 
 def test_ppo_fig9_figure_and_claim_use_the_discrete_random_baseline():
-    from benchmarks.studies import STUDIES
+    from benchmarks.definitions.studies import STUDIES
 
     methods_drawn = {entry.method for entry in STUDIES["ppo-comparison"].entries}
     assert "random_discrete" in methods_drawn and "random" not in methods_drawn

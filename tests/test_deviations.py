@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from benchmarks import catalog
+from benchmarks.definitions import catalog
 from benchmarks.reporting.tables import deviations_table
 from methods import dql
 

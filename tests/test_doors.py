@@ -17,8 +17,9 @@ import pytest
 
 from aorbench import errors
 from aorbench.errors import AorError, check_output_folder, cli_entry
-from benchmarks import ablation, replicate, report, results
+from benchmarks import ablation, replicate, report
 from benchmarks.running import executors
+from benchmarks.store import results
 from tests.conftest import SMALL_SYNTH
 from tests.test_report import write_synthetic_runs
 

@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import torch
 
 from benchmarks import report
-from benchmarks.results import RunKey
+from benchmarks.store.results import RunKey
 
 
 class _Linear(torch.nn.Module):

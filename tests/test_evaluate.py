@@ -130,8 +130,8 @@ def test_repeats_average_fresh_draws_from_the_same_starts(test_tracks):
 
 
 def test_the_random_baselines_are_evaluated_with_20_repeats():
-    from benchmarks import catalog
-    from benchmarks.profiles import get_profile
+    from benchmarks.definitions import catalog
+    from benchmarks.definitions.profiles import get_profile
     from benchmarks.running.grid import DatasetRef, resolve_run
 
     data, paper = DatasetRef("synth", "ab" * 32), get_profile("paper")

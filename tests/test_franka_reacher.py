@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from aorbench import franka_reacher
 from aorbench.errors import AorError
-from aorbench.franka_reacher import FrankaReacherConfig, make_franka_reacher
-from aorbench.gym_bridge import GymVecEnv
+from aorbench.gymnasium import franka_reacher
+from aorbench.gymnasium.franka_reacher import FrankaReacherConfig, make_franka_reacher
+from aorbench.gymnasium.gym_bridge import GymVecEnv
 
 
 def test_reward_is_alg_5_and_the_episode_ends_at_its_time_limit():

@@ -9,9 +9,10 @@ import torch
 from gymnasium import spaces
 
 from aorbench.errors import AorError
-from aorbench.gym_bridge import GymVecEnv
+from aorbench.gymnasium.gym_bridge import GymVecEnv
 from aorbench.record import TrainingRecord
-from methods import dql, ppo, td3_vtm
+from methods import dql, td3_vtm
+from methods.gymnasium import ppo
 
 
 def test_declares_the_interface_of_pendulum():
@@ -112,8 +113,8 @@ def test_td3_and_ddpg_train_unchanged_on_pendulum(variant):
 
 
 def test_td3_takes_several_action_dimensions(tmp_path):
+    from aorbench.gymnasium.reacher import ReacherConfig, make_reacher
     from aorbench.policy import load_policy, save_policy
-    from aorbench.reacher import ReacherConfig, make_reacher
 
     env = GymVecEnv(lambda: make_reacher(ReacherConfig()), num_envs=2, seed=0)
     assert env.action_dim == 2 and env.observation_dim == 10 and env.horizon == 128

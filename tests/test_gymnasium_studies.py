@@ -7,7 +7,7 @@ import json
 import pytest
 
 from benchmarks import gymnasium_studies, replicate, validation
-from benchmarks.thesis_study import PROFILES
+from benchmarks.definitions.gymnasium.thesis_definition import PROFILES
 
 
 def _args(tmp_path, *extra):

@@ -7,11 +7,12 @@ import pytest
 import torch
 
 import methods
-from benchmarks import ablation, replicate, results
-from benchmarks.profiles import get_profile
+from benchmarks import ablation, replicate
+from benchmarks.definitions.profiles import get_profile
+from benchmarks.definitions.studies import STUDIES
 from benchmarks.reporting import tables
 from benchmarks.running.grid import DatasetRef, build_grid, with_precision
-from benchmarks.studies import STUDIES
+from benchmarks.store import results
 from methods.examples import cem_linear
 from methods.examples.cem_linear import LinearBeliefPolicy
 from tests.conftest import SMALL_SYNTH

@@ -24,8 +24,9 @@ from pathlib import Path
 import pytest
 
 import methods
-from benchmarks import replicate, results
-from benchmarks.studies import get_study, resolve
+from benchmarks import replicate
+from benchmarks.definitions.studies import get_study, resolve
+from benchmarks.store import results
 from tests.conftest import SMALL_SYNTH
 
 # small_synth: built once, the CLIs load it from the cache; one xdist worker for the whole module (its
@@ -386,8 +387,8 @@ def test_a_twin_stored_before_cpu_times_were_recorded_is_reused(tmp_path):
     import pandas as pd
 
     from baselines import RandomContinuous
-    from benchmarks import catalog
-    from benchmarks.profiles import get_profile
+    from benchmarks.definitions import catalog
+    from benchmarks.definitions.profiles import get_profile
     from benchmarks.running.grid import DatasetRef, resolve_run
 
     data = DatasetRef("synth", "0" * 64)

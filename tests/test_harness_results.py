@@ -12,11 +12,12 @@ import torch
 
 import methods
 from aorbench.errors import AorError, ConfigError
-from benchmarks import catalog, results
-from benchmarks.profiles import PROFILES, get_profile
-from benchmarks.results import RunKey
+from benchmarks.definitions import catalog
+from benchmarks.definitions.profiles import PROFILES, get_profile
+from benchmarks.definitions.studies import STUDIES, StudyUnavailable, get_study, resolve
 from benchmarks.running.grid import DatasetRef, build_grid, split_overrides, training_work
-from benchmarks.studies import STUDIES, StudyUnavailable, get_study, resolve
+from benchmarks.store import results
+from benchmarks.store.results import RunKey
 from methods.examples.cem_linear import LinearBeliefPolicy
 
 EXAMPLE = ("cem_linear", "methods.examples.cem_linear")

@@ -15,7 +15,7 @@ from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import load_policy, save_policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from benchmarks import catalog
+from benchmarks.definitions import catalog
 from methods import ppo_de
 from methods.ppo_de import (
     PPODE,

@@ -196,10 +196,10 @@ def test_the_start_rule_is_left_out_of_stored_configs_at_its_default():
 
 
 def test_the_first_frame_train_setting_trains_and_evaluates_from_first_frames():
-    from benchmarks import catalog, settings
-    from benchmarks.profiles import PROFILES
+    from benchmarks.definitions import catalog, settings
+    from benchmarks.definitions.profiles import PROFILES
+    from benchmarks.definitions.studies import PROTOCOL_SETTINGS
     from benchmarks.running.grid import DatasetRef, resolve_run
-    from benchmarks.studies import PROTOCOL_SETTINGS
 
     assert PROTOCOL_SETTINGS.index("first-frame-train") == PROTOCOL_SETTINGS.index("first-frame") + 1
     setting = settings.get_setting("first-frame-train")

@@ -8,8 +8,8 @@ import torch
 
 from aorbench.cnn import conv_trunk, min_frame_size
 from aorbench.errors import AorError
-from aorbench.gym_bridge import GymVecEnv
-from aorbench.reacher import (
+from aorbench.gymnasium.gym_bridge import GymVecEnv
+from aorbench.gymnasium.reacher import (
     DetectedTarget,
     EpisodeQuality,
     ReacherConfig,
@@ -160,7 +160,7 @@ def test_homography_is_projective():
 
 
 def test_pixels_through_the_bridge_and_a_ppo_cnn():
-    from methods import ppo
+    from methods.gymnasium import ppo
 
     config = ReacherConfig(observation="pixels", actions="discrete", bins=5, frame_size=40, episode_steps=16)
     env = GymVecEnv(lambda: make_reacher(config), num_envs=2, seed=0)

@@ -16,8 +16,8 @@ import baselines
 from aorbench.config import config_to_dict, replace_checked
 from aorbench.dataset import BeliefDataset
 from aorbench.evaluate import EvalConfig
-from benchmarks import results
 from benchmarks.report import build_report, main
+from benchmarks.store import results
 from data.rendered_report import EXAMPLES_FILE
 from data.store import cache_root, save
 from methods.td3_vtm import DeterministicPolicy
@@ -115,7 +115,7 @@ def policy_for(method: str):
 
 def paper_method_config(method: str, variant: str) -> dict:
     """What a run at the paper's budget stores about its method (nothing for a baseline)."""
-    from benchmarks import catalog
+    from benchmarks.definitions import catalog
 
     entry = catalog.get_entry(method)
     if entry.baseline:

@@ -18,7 +18,7 @@ from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import load_policy, save_policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from benchmarks import catalog
+from benchmarks.definitions import catalog
 from methods import sb3_peers
 from methods.sb3_peers import Config, StableBaselinesPolicy
 

@@ -9,8 +9,9 @@ import torch
 
 import methods
 from aorbench.errors import AorError
-from benchmarks import replicate, results
+from benchmarks import replicate
 from benchmarks.running.executors import make_executor
+from benchmarks.store import results
 from methods.examples.cem_linear import LinearBeliefPolicy
 from tests.conftest import SMALL_SYNTH
 
@@ -158,8 +159,8 @@ def test_finished_runs_correct_the_extrapolation_of_the_runs_to_do():
 
 
 def test_only_a_learned_method_under_an_evaluation_only_setting_reuses_a_policy():
-    from benchmarks import catalog
-    from benchmarks.profiles import get_profile
+    from benchmarks.definitions import catalog
+    from benchmarks.definitions.profiles import get_profile
     from benchmarks.running.grid import DatasetRef, resolve_run
 
     smoke, data = get_profile("smoke"), DatasetRef("synth", "0" * 16)

@@ -9,7 +9,7 @@ from benchmarks.reporting import stats, summary
 from benchmarks.reporting.claims import evaluate_claims
 from benchmarks.reporting.stats import Verdict
 from benchmarks.reporting.tables import Table
-from benchmarks.results import ResultTables
+from benchmarks.store.results import ResultTables
 
 HORIZON = 3
 LEVELS = {
@@ -129,8 +129,8 @@ def test_tables_colour_their_verdicts_and_fold_when_long():
 
 
 def test_methods_no_study_names_get_readable_labels():
+    from benchmarks.definitions.studies import STUDIES, readable_label, resolve
     from benchmarks.reporting import figures
-    from benchmarks.studies import STUDIES, readable_label, resolve
 
     assert readable_label("sb3", "td3") == "SB3 TD3" and readable_label("cem_linear", "default") == "cem_linear"
     for entries in (resolve(STUDIES["leaderboard"]), figures.study_entries(STUDIES["leaderboard"])):

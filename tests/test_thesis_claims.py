@@ -9,9 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks.reporting import summary, tables, thesis_claims, thesis_report
+from benchmarks.definitions.gymnasium.thesis_definition import NOT_RUNNABLE, all_cells
+from benchmarks.reporting import summary, tables
+from benchmarks.reporting.gymnasium import thesis_claims, thesis_report
 from benchmarks.reporting.stats import Verdict
-from benchmarks.thesis_study import NOT_RUNNABLE, all_cells
 
 EPISODES = 40
 SCALES = {"continuous": -108.0, "N5": -152.0, "N7": -140.0, "N11": -126.0}

@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import ablation, thesis, thesis_study, validation
-from benchmarks.reporting import thesis_claims, thesis_report
+from benchmarks import ablation, thesis, validation
+from benchmarks.definitions.gymnasium import thesis_definition
+from benchmarks.reporting.gymnasium import thesis_claims, thesis_report
 from benchmarks.reporting.stats import Verdict
 
 
@@ -44,7 +45,7 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
         assert needle in report
     # The DQN pixel run gives C2's statistic (C2 and C3 compare every N, which smoke does not run).
     tables = thesis_claims.ThesisTables(runs)
-    pixels = thesis_claims.cell_group(thesis_study.Cell("6.1", "pixels", 5))
+    pixels = thesis_claims.cell_group(thesis_definition.Cell("6.1", "pixels", 5))
     values, missing = thesis_claims.COMMON_AUC.per_seed(tables, pixels, "reacher", 0)
     assert missing is None and values.size == 1 and np.isfinite(values).all()
     results = {result.claim.id: result for result in thesis_claims.evaluate(runs)}
@@ -145,8 +146,9 @@ def test_sb3_warms_up_as_ours_does_and_its_ddpg_gets_the_thesiss_two_learning_ra
 def test_greedy_evaluation_uses_no_exploration():
     import torch
 
-    from aorbench.reacher import ReacherConfig, make_reacher
-    from methods import dql, ppo
+    from aorbench.gymnasium.reacher import ReacherConfig, make_reacher
+    from methods import dql
+    from methods.gymnasium import ppo
 
     q = torch.nn.Linear(10, 25)
     policy = dql.EpsilonGreedyPolicy(10, (), 25, epsilon=1.0, q=q)  # acting would be uniformly random
@@ -195,14 +197,15 @@ def test_a_runs_folder_of_another_protocol_is_refused_and_the_dry_run_estimates(
 
 
 def test_every_cell_runs_and_quick_pixel_cells_share_their_tables_warm_up():
-    assert all(cell.runnable for cell in thesis_study.all_cells()) and not thesis_study.NOT_RUNNABLE
+    assert all(cell.runnable for cell in thesis_definition.all_cells()) and not thesis_definition.NOT_RUNNABLE
     quick, paper = thesis.PROFILES["quick"], thesis.PROFILES["paper"]
-    pixels, feature = thesis_study.Cell("6.1", "pixels", 7), thesis_study.Cell("6.1", "feature", 7)
-    assert thesis_study.budget(pixels, quick) == 1_280 and thesis_study.budget(feature, quick) == 5_120
-    assert thesis_study.warmup(pixels, quick) == thesis_study.warmup(feature, quick) == 320  # a quarter of 1,280
-    ddpg = [thesis_study.Cell("6.2", o, 0) for o in thesis_study.OBSERVATIONS]
-    assert {thesis_study.warmup(c, quick) for c in ddpg} == {160}
-    assert thesis_study.budget(pixels, paper) == 100_000 and thesis_study.warmup(pixels, paper) == 1_000
+    pixels, feature = thesis_definition.Cell("6.1", "pixels", 7), thesis_definition.Cell("6.1", "feature", 7)
+    assert thesis_definition.budget(pixels, quick) == 1_280 and thesis_definition.budget(feature, quick) == 5_120
+    # a quarter of 1,280
+    assert thesis_definition.warmup(pixels, quick) == thesis_definition.warmup(feature, quick) == 320
+    ddpg = [thesis_definition.Cell("6.2", o, 0) for o in thesis_definition.OBSERVATIONS]
+    assert {thesis_definition.warmup(c, quick) for c in ddpg} == {160}
+    assert thesis_definition.budget(pixels, paper) == 100_000 and thesis_definition.warmup(pixels, paper) == 1_000
 
 
 def test_auc_over_the_steps_all_cells_reached():
@@ -215,7 +218,7 @@ def test_auc_over_the_steps_all_cells_reached():
         {short: [run(1, [-9.0, -1.0]), run(2, [-7.0, -3.0])], long: [run(1, [-5.0, -5.0, 100.0, 100.0])] * 2}
     )
     assert tables.common_steps("6.1") == 256
-    groups = {o: thesis_claims.cell_group(thesis_study.Cell("6.1", o, 5)) for o in ("pixels", "feature")}
+    groups = {o: thesis_claims.cell_group(thesis_definition.Cell("6.1", o, 5)) for o in ("pixels", "feature")}
     for group in groups.values():
         values, _ = thesis_claims.COMMON_AUC.per_seed(tables, group, "reacher", 0)
         assert values.tolist() == [-5.0, -5.0]  # the long cell's later episodes do not count

@@ -10,8 +10,8 @@ from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import Policy, load_policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from benchmarks import catalog
-from benchmarks.profiles import get_profile
+from benchmarks.definitions import catalog
+from benchmarks.definitions.profiles import get_profile
 from benchmarks.running.executors import execute_run
 from benchmarks.running.grid import DatasetRef, resolve_run
 

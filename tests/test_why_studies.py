@@ -8,14 +8,16 @@ import pandas as pd
 import pytest
 
 from aorbench.errors import ConfigError
-from benchmarks import ablation, catalog, replicate, results
-from benchmarks.profiles import get_profile
+from benchmarks import ablation, replicate
+from benchmarks.definitions import catalog
+from benchmarks.definitions.profiles import get_profile
+from benchmarks.definitions.settings import SETTINGS, join_variant, split_variant
+from benchmarks.definitions.studies import WHY_STUDIES, get_study, resolve
 from benchmarks.reporting import why
 from benchmarks.reporting.claims import CLAIMS
-from benchmarks.results import ResultTables
 from benchmarks.running.grid import DatasetRef, resolve_run
-from benchmarks.settings import SETTINGS, join_variant, split_variant
-from benchmarks.studies import WHY_STUDIES, get_study, resolve
+from benchmarks.store import results
+from benchmarks.store.results import ResultTables
 from tests.conftest import SMALL_SYNTH
 
 # Its module fixtures are costly: under pytest-xdist (--dist loadgroup) its tests share one worker.

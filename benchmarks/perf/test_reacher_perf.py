@@ -19,7 +19,7 @@ import pytest
 import torch
 
 from aorbench.cnn import conv_trunk
-from aorbench.reacher import ReacherConfig, make_reacher
+from aorbench.gymnasium.reacher import ReacherConfig, make_reacher
 
 
 @pytest.mark.parametrize(
@@ -108,7 +108,7 @@ def _ddpg_update(size: int):
 
 
 def _ppo_update(size: int):
-    from methods import ppo
+    from methods.gymnasium import ppo
 
     shape = (3, size, size)
     net = ppo.ActorCritic(shape, "continuous", 2, 0, ppo.Config(cnn="nature"))

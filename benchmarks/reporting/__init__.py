@@ -1,5 +1,5 @@
 """The reporting wing: everything the report computes from stored runs, read through
-:mod:`benchmarks.results`. It never imports the running wing (:mod:`benchmarks.running`).
+:mod:`benchmarks.store.results`. It never imports the running wing (:mod:`benchmarks.running`).
 
 - :mod:`~benchmarks.reporting.stats`: pure functions on arrays (t-intervals, IQM, verdicts);
 - :mod:`~benchmarks.reporting.claims`: the papers' claims and their evaluation;

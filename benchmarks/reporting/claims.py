@@ -1,5 +1,5 @@
 """The claims of the three papers, as data, and their evaluation on stored results (the thesis's
-claims are :mod:`benchmarks.reporting.thesis_claims`, evaluated by the same functions).
+claims are :mod:`benchmarks.reporting.gymnasium.thesis_claims`, evaluated by the same functions).
 
 A :class:`Claim` is a sentence of one paper (with the figure it rests on) and the comparisons
 that test it. A :class:`Comparison` is a contrast of configuration means of one per-run
@@ -41,11 +41,11 @@ import pandas as pd
 
 from aorbench.config import config_from_dict, replace_checked
 from aorbench.errors import AorError
-from benchmarks import catalog
+from benchmarks.definitions import catalog
+from benchmarks.definitions.studies import STUDIES
 from benchmarks.reporting import stats
 from benchmarks.reporting.stats import Direction, Estimate, Verdict, combine, contrast
-from benchmarks.results import ResultTables
-from benchmarks.studies import STUDIES
+from benchmarks.store.results import ResultTables
 
 ACCURACY_SEED_STD = 0.033
 """The seed-to-seed standard deviation of the mean accuracy over k = 1..T of one learned planner,
@@ -672,7 +672,7 @@ def _evaluate_comparison(
 
     ``tables`` is anything with ``runs_of(group, arm)`` (a frame with a ``seed`` column, and ``k``
     where the statistic uses the horizon) that the statistic's ``per_seed`` reads: the papers'
-    :class:`~benchmarks.results.ResultTables`, or another study's runs in that form."""
+    :class:`~benchmarks.store.results.ResultTables`, or another study's runs in that form."""
     stored = [tables.runs_of(group, arm) for group in comparison.groups]
     seeds = tuple(runs["seed"].nunique() for runs in stored)
     failures = tuple(

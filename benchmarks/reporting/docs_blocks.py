@@ -167,8 +167,15 @@ def table(reference: Path, options: dict[str, str]) -> str:
 
 
 ROOT_PACKAGES = ("aorbench", "aorgym", "data", "methods", "baselines", "benchmarks")
-WINGS = ("benchmarks.running", "benchmarks.reporting", "benchmarks.perf")
-"""Sub-packages of the harness drawn as one box each (every other module of ``benchmarks`` is its own)."""
+WINGS = (
+    "benchmarks.definitions",
+    "benchmarks.store",
+    "benchmarks.running",
+    "benchmarks.reporting",
+    "benchmarks.perf",
+)
+"""Sub-packages of the harness drawn as one box each (every other module of ``benchmarks``, a command,
+is its own)."""
 
 
 def _box(module: str) -> str:

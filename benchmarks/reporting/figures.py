@@ -1,6 +1,6 @@
 """Every figure of the papers' experiments, drawn from stored results in one style.
 
-A study of :data:`benchmarks.studies.STUDIES` says what its figure shows (``plot``) and which
+A study of :data:`benchmarks.definitions.studies.STUDIES` says what its figure shows (``plot``) and which
 configurations it needs; this module turns the stored runs into the figure:
 
 - ``accuracy`` / ``entropy``: the metric against the number of planned moves k, one line per
@@ -36,11 +36,11 @@ from aorbench.env import ViewpointPlanningVecEnv
 from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.policy import Policy
 from aorbench.tracks import TrackSet
-from benchmarks import catalog, studies
+from benchmarks.definitions import catalog, studies
+from benchmarks.definitions.studies import ResolvedEntry, Study
 from benchmarks.reporting import stats, tables
 from benchmarks.reporting.claims import CLAIMS, SIGMA, SIGMA_BOUNDS, resolve_variant
-from benchmarks.results import ResultTables, StoredResults
-from benchmarks.studies import ResolvedEntry, Study
+from benchmarks.store.results import ResultTables, StoredResults
 
 STYLE: dict[str, object] = {
     **seaborn.axes_style("whitegrid"),
@@ -149,7 +149,7 @@ def method_cheats(method: str) -> bool:
 
 
 def study_entries(study: Study) -> tuple[ResolvedEntry, ...]:
-    """The study's entries with variants resolved (as :func:`benchmarks.studies.resolve`), also
+    """The study's entries with variants resolved (as :func:`benchmarks.definitions.studies.resolve`), also
     for methods not registered here; open studies add every registered method no study names."""
     resolved = []
     for entry in study.entries:

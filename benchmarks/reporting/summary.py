@@ -22,14 +22,15 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from benchmarks import catalog, results
+from benchmarks.definitions import catalog
+from benchmarks.definitions.studies import CROSS, STUDIES, ResolvedEntry, Study
 from benchmarks.report import Block, FigureBlock, Heading, Items, TableBlock, Text
 from benchmarks.reporting import figures, stats
 from benchmarks.reporting.claims import Accuracy, ClaimResult, budget_percent
 from benchmarks.reporting.stats import Verdict
 from benchmarks.reporting.tables import ONE_SEED, Table, interval
-from benchmarks.results import ResultTables
-from benchmarks.studies import CROSS, STUDIES, ResolvedEntry, Study
+from benchmarks.store import results
+from benchmarks.store.results import ResultTables
 
 FAILED_RUNS_HEADING = "Failed runs"
 

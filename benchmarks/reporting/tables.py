@@ -34,7 +34,8 @@ import pandas as pd
 from aorbench.config import replace_checked
 from aorbench.errors import AorError
 from aorbench.evaluate import BOUNDARY_INTERPRETATION, EvalConfig
-from benchmarks.catalog import MethodEntry
+from benchmarks.definitions.catalog import MethodEntry
+from benchmarks.definitions.studies import ResolvedEntry
 from benchmarks.reporting import stats
 from benchmarks.reporting.claims import (
     DECLARED_EFFECTS,
@@ -44,8 +45,7 @@ from benchmarks.reporting.claims import (
     budget_percent,
 )
 from benchmarks.reporting.stats import CLAIM_RULE, VERDICT_RULES, Verdict
-from benchmarks.results import SCHEDULING_GOAL, ResultTables, scheduling_floor, scheduling_ratio
-from benchmarks.studies import ResolvedEntry
+from benchmarks.store.results import SCHEDULING_GOAL, ResultTables, scheduling_floor, scheduling_ratio
 from data.rendered_report import statistics_table
 
 MISSING = "—"

@@ -1,6 +1,6 @@
 """The report's answer to "why do blind moves beat the learned planners here?", from stored runs.
 
-Reads the runs of the protocol, state and budget studies (:data:`benchmarks.studies.WHY_STUDIES`)
+Reads the runs of the protocol, state and budget studies (:data:`benchmarks.definitions.studies.WHY_STUDIES`)
 and builds, for the report:
 
 - the matrix: each paper claim that these runs can test (rows) against each setting (columns),
@@ -35,14 +35,14 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from benchmarks import catalog
+from benchmarks.definitions import catalog
+from benchmarks.definitions.settings import COMMON, SETTINGS, Setting, join_variant
+from benchmarks.definitions.studies import WHY_BOUNDS, WHY_METHODS, WHY_STUDIES, get_study
 from benchmarks.reporting import stats
 from benchmarks.reporting.claims import CLAIMS, Accuracy, Claim, Group, evaluate_claims, resolve_variant
 from benchmarks.reporting.figures import render
 from benchmarks.reporting.tables import Table, interval, number
-from benchmarks.results import ResultTables
-from benchmarks.settings import COMMON, SETTINGS, Setting, join_variant
-from benchmarks.studies import WHY_BOUNDS, WHY_METHODS, WHY_STUDIES, get_study
+from benchmarks.store.results import ResultTables
 
 
 @dataclass(frozen=True)

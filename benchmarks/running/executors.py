@@ -2,7 +2,7 @@
 
 :func:`execute_run` trains one :class:`~benchmarks.running.grid.RunSpec` and evaluates it, seeding every
 generator from the run key, and returns a :class:`RunResult` (tables, policy bytes, provenance).
-Workers never write results: the driver does (:func:`benchmarks.results.write_run`), so the Ray
+Workers never write results: the driver does (:func:`benchmarks.store.results.write_run`), so the Ray
 executor needs no file system shared with its workers.
 
 - :class:`LocalExecutor`: a process pool (``spawn``), one torch thread per worker, since two
@@ -50,16 +50,16 @@ from aorbench.nn import set_threads
 from aorbench.policy import Policy
 from aorbench.record import TrainingRecord
 from aorbench.tracks import TrackSet
-from benchmarks.catalog import get_entry
-from benchmarks.results import RunKey, policy_bytes, policy_from_bytes
+from benchmarks.definitions.catalog import get_entry
 from benchmarks.running.grid import DatasetRef, RunSpec
+from benchmarks.store.results import RunKey, policy_bytes, policy_from_bytes
 
 PACKAGES = ("torch", "numpy", "pandas", "scipy", "gymnasium", "aorbench")
 
 
 @dataclass(frozen=True)
 class RunResult:
-    """What a worker sends back: everything :func:`benchmarks.results.write_run` needs."""
+    """What a worker sends back: everything :func:`benchmarks.store.results.write_run` needs."""
 
     key: RunKey
     evaluation: pd.DataFrame

@@ -19,10 +19,10 @@ from aorbench.config import config_to_dict, replace_checked
 from aorbench.errors import ConfigError
 from aorbench.evaluate import EvalConfig
 from aorbench.nn import PRECISIONS
-from benchmarks import catalog, settings
-from benchmarks.profiles import ARMS, Profile
-from benchmarks.results import RunKey
-from benchmarks.studies import ResolvedEntry, Study, StudyUnavailable, resolve
+from benchmarks.definitions import catalog, settings
+from benchmarks.definitions.profiles import ARMS, Profile
+from benchmarks.definitions.studies import ResolvedEntry, Study, StudyUnavailable, resolve
+from benchmarks.store.results import RunKey
 
 DATA_PREFIX = "data"
 """``--set data.FIELD=VALUE`` overrides a field of the data set's build config."""
@@ -48,7 +48,7 @@ class TrainedPolicy:
     it under another protocol (workers read no result files)."""
 
     policy: bytes
-    """The bytes of its policy file (:func:`benchmarks.results.policy_bytes`)."""
+    """The bytes of its policy file (:func:`benchmarks.store.results.policy_bytes`)."""
     curves: pd.DataFrame
     train_cpu_s: float | None
     """The CPU seconds its training took (the run that reuses it trains nothing); None for a run
@@ -78,7 +78,7 @@ class RunSpec:
     ``training_env`` already shows them."""
     trained_as: RunKey | None = None
     """The run that trains this run's policy, when a setting changes only the evaluation
-    (:func:`benchmarks.settings.evaluation_only`: ``ours@first-frame`` trains as ``ours``, with the same
+    (:func:`benchmarks.definitions.settings.evaluation_only`: ``ours@first-frame`` trains as ``ours``, with the same
     config, environment and seed, so by determinism the same policy). Once that run is finished the
     driver attaches its policy (:attr:`trained`) and this run only evaluates it; until then, or if it
     failed, this run trains its own."""
@@ -198,7 +198,7 @@ def resolve_run(
     """The fully checked spec of one run (``eval_overrides``: ``--set eval.*`` on the protocol)."""
     variant_overrides = entry.variant_overrides(variant)
     setting = settings.split_variant(variant)[1]
-    # A setting (benchmarks.settings) adds method fields, scales the budget, and changes the
+    # A setting (benchmarks.definitions.settings) adds method fields, scales the budget, and changes the
     # training environment and the evaluation; the common protocol changes nothing.
     variant_overrides.update(settings.method_overrides(setting, entry.config_cls))
     budgets = profile.budgets(entry)

@@ -7,8 +7,8 @@ budget shares against the thesis's stated budgets and its code's, wall times, wh
 and the validation against Stable-Baselines3 where its summary is stored.
 
 Reads the JSON runs :mod:`benchmarks.thesis` writes; imports nothing that trains (the study's
-definition is :mod:`benchmarks.thesis_study`). The claims are
-:mod:`benchmarks.reporting.thesis_claims`, judged by the papers' claims machinery
+definition is :mod:`benchmarks.definitions.gymnasium.thesis_definition`). The claims are
+:mod:`benchmarks.reporting.gymnasium.thesis_claims`, judged by the papers' claims machinery
 (:mod:`benchmarks.reporting.claims`: Welch t-intervals, Holm within a claim, "not run" and
 "failed run") and shown with the same tables as the main report's claims.
 """
@@ -22,10 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.reporting import tables, thesis_claims
-from benchmarks.reporting.claims import ClaimResult
-from benchmarks.reporting.thesis_claims import SCALES_FILE, converged
-from benchmarks.thesis_study import (
+from benchmarks.definitions.gymnasium.thesis_definition import (
     BINS,
     INTERPRETATIONS,
     NOT_RUNNABLE,
@@ -35,9 +32,13 @@ from benchmarks.thesis_study import (
     TABLES,
     THESIS_NUMBERS,
 )
+from benchmarks.reporting import tables
+from benchmarks.reporting.claims import ClaimResult
+from benchmarks.reporting.gymnasium import thesis_claims
+from benchmarks.reporting.gymnasium.thesis_claims import SCALES_FILE, converged
 
 SUCCESS_TOLERANCE = 0.019
-"""aorbench.reacher.SUCCESS_TOLERANCE (the report imports nothing that trains): the fingertip sphere
+"""aorbench.gymnasium.reacher.SUCCESS_TOLERANCE (the report imports nothing that trains): the fingertip sphere
 (radius 0.01) touches the target sphere (radius 0.009)."""
 THESIS_TOLERANCE = 1e-4
 
@@ -49,8 +50,8 @@ VALIDATION_FOLDER = "validation"
 FRANKA_NOT_RUN = (
     "FrankaReacher (Tables 6.5-6.7): the thesis's 7-DOF Panda model was never published, so its cells are not "
     "run. A labelled reconstruction from the Panda MJCF that gymnasium-robotics 1.4.2 ships (its Franka Kitchen "
-    "assets) is aorbench.franka_reacher, with the thesis's Alg. 5 reward; the study does not train it, and its "
-    "numbers would not be those of the thesis's environment."
+    "assets) is aorbench.gymnasium.franka_reacher, with the thesis's Alg. 5 reward; the study does not train it, "
+    "and its numbers would not be those of the thesis's environment."
 )
 
 
@@ -167,7 +168,7 @@ QUALITY = ("distance_return", "control_return", "final_distance", "joint_speed")
 
 def quality_means(episodes: list[dict[str, float]]) -> dict[str, float]:
     """Means of the policy-quality records of ``episodes`` and the success rates (the report's form
-    of aorbench.reacher.quality_summary)."""
+    of aorbench.gymnasium.reacher.quality_summary)."""
     if not episodes:
         return {}
     out = {name: float(np.mean([e[name] for e in episodes])) for name in QUALITY}

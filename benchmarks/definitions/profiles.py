@@ -11,7 +11,7 @@ from typing import Any
 
 from aorbench.errors import ConfigError
 from aorbench.evaluate import EvalConfig
-from benchmarks.catalog import MethodEntry
+from benchmarks.definitions.catalog import MethodEntry
 
 ARMS = ("left", "right")
 

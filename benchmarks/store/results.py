@@ -61,9 +61,9 @@ import pandas as pd
 
 from aorbench.errors import AorError
 from aorbench.policy import Policy, load_policy, save_policy
-from benchmarks import settings
-from benchmarks.catalog import import_policy_types
-from benchmarks.profiles import PROFILES
+from benchmarks.definitions import settings
+from benchmarks.definitions.catalog import import_policy_types
+from benchmarks.definitions.profiles import PROFILES
 
 log = logging.getLogger(__name__)
 
@@ -617,9 +617,9 @@ CurvesByRun = dict[tuple[str, str, str], dict[int, pd.DataFrame]]
 
 @dataclass(frozen=True)
 class ResultTables:
-    """The runs of one data set and profile: the :func:`~benchmarks.results.load_runs` table (one
+    """The runs of one data set and profile: the :func:`~benchmarks.store.results.load_runs` table (one
     row per run and k) and each run's training curve, wide (:meth:`from_long` takes the long form
-    of :func:`~benchmarks.results.load_curves`)."""
+    of :func:`~benchmarks.store.results.load_curves`)."""
 
     runs: pd.DataFrame
     curves: CurvesByRun

@@ -12,8 +12,9 @@ task, ``reacher``.
 "Sample efficiency" is undefined in the thesis; here it is the area under the learning curve (the
 mean of every training episode's return), which decides, and the share of the budget left when the
 10-episode running mean first reached the table's threshold, shown beside it
-(:data:`~benchmarks.thesis_study.INTERPRETATIONS`'s ``sample_efficiency``). Comparisons that need a
-cell the suite cannot run (:data:`~benchmarks.thesis_study.NOT_RUNNABLE`) are left out of a claim,
+(:data:`~benchmarks.definitions.gymnasium.thesis_definition.INTERPRETATIONS`'s
+``sample_efficiency``). Comparisons that need a cell the suite cannot run
+(:data:`~benchmarks.definitions.gymnasium.thesis_definition.NOT_RUNNABLE`) are left out of a claim,
 and its note says so; a claim left with none is "not run" with the reason.
 
 Three kinds of claim are read as the thesis wrote them, beyond the shared rules: "converged values
@@ -25,7 +26,7 @@ one-sided test of a scale-normalised contrast (:func:`judge_one_sided`); "learns
 (C6-pixels, C7-pixels) reads the greedy policy's final fingertip-target distance against the early
 training episodes', not the return (a policy that stops moving avoids the control penalty without
 reaching). The budget column reads each run against the budget the thesis's tables state
-(:data:`~benchmarks.thesis_study.STATED_BUDGETS`), the code's 1e5 beside it in the report.
+(:data:`~benchmarks.definitions.gymnasium.thesis_definition.STATED_BUDGETS`), the code's 1e5 beside it in the report.
 """
 
 from __future__ import annotations
@@ -41,6 +42,18 @@ import numpy as np
 import pandas as pd
 from scipy import stats as scipy_stats
 
+from benchmarks.definitions.gymnasium.thesis_definition import (
+    BINS,
+    NOT_RUNNABLE,
+    OBSERVATIONS,
+    PROFILES,
+    TABLES,
+    THESIS_NUMBERS,
+    Cell,
+    all_cells,
+    budget,
+    stated_budget,
+)
 from benchmarks.reporting import stats
 from benchmarks.reporting.claims import (
     Claim,
@@ -55,18 +68,6 @@ from benchmarks.reporting.claims import (
     one_group,
 )
 from benchmarks.reporting.stats import Direction, Verdict, combine, contrast
-from benchmarks.thesis_study import (
-    BINS,
-    NOT_RUNNABLE,
-    OBSERVATIONS,
-    PROFILES,
-    TABLES,
-    THESIS_NUMBERS,
-    Cell,
-    all_cells,
-    budget,
-    stated_budget,
-)
 
 METHOD = "thesis"
 """The method name of every thesis configuration in the claims (its variant is the cell's name)."""
@@ -466,7 +467,8 @@ def _claim_specs() -> list[tuple[str, str, str, list[Comparison], tuple[Statisti
 
 def thesis_claims() -> tuple[tuple[Claim, ...], dict[str, str]]:
     """The thesis's claims the shared rules judge, with the comparisons the suite can run, and per
-    claim what was left out (the cells :data:`~benchmarks.thesis_study.NOT_RUNNABLE` names, with why).
+    claim what was left out (the cells
+    :data:`~benchmarks.definitions.gymnasium.thesis_definition.NOT_RUNNABLE` names, with why).
     The equivalence and trend claims are :func:`equivalence_specs` and :func:`trend_specs`."""
     claims, left_out = [], {}
     for claim_id, figure, statement, comparisons, statistics, deciding in _claim_specs():
@@ -817,7 +819,7 @@ CLAIM_RULES: dict[str, str] = {
 
 def budget_fractions(tables: ThesisTables, against: str = "stated") -> dict[tuple[str, str], float]:
     """(``thesis``, cell) -> the smallest share of a budget its runs had: the budget the thesis's
-    tables state (``stated``, :func:`~benchmarks.thesis_study.stated_budget`) or the paper
+    tables state (``stated``, :func:`~benchmarks.definitions.gymnasium.thesis_definition.stated_budget`) or the paper
     profile's, its code's (``code``)."""
     paper = PROFILES["paper"]
     fractions = {}

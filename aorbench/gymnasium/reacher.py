@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from aorbench import gym_bridge
 from aorbench.errors import AorError
+from aorbench.gymnasium import gym_bridge
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

@@ -1,6 +1,6 @@
 """The thesis study's definition: its cells (algorithm x observation x N), profiles, the thesis's
 published numbers and the interpretations of its gaps. Shared by the runner
-(:mod:`benchmarks.thesis`) and the report (:mod:`benchmarks.reporting.thesis_report`), so that
+(:mod:`benchmarks.thesis`) and the report (:mod:`benchmarks.reporting.gymnasium.thesis_report`), so that
 the report never imports what trains.
 """
 

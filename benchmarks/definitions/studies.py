@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from aorbench.errors import ConfigError
-from benchmarks import catalog
+from benchmarks.definitions import catalog
 
 TD3 = "TD3-VTM (Sun et al. 2023)"
 PPO = "PPO-DE (continuous viewpoint planning with dynamic exploration)"
@@ -73,7 +73,7 @@ class Study:
 @dataclass(frozen=True)
 class ResolvedEntry:
     """An entry with its variant resolved to the method's canonical name for it
-    (:meth:`~benchmarks.catalog.MethodEntry.canonical_variant`: an alias reads the run it equals)."""
+    (:meth:`~benchmarks.definitions.catalog.MethodEntry.canonical_variant`: an alias reads the run it equals)."""
 
     method: str
     variant: str
@@ -146,8 +146,8 @@ def _axis(settings: tuple[str, ...], with_bounds: bool = True) -> tuple[Entry, .
     """Every learned planner (and random and the oracle) under each setting, one panel per setting.
 
     A variant ``VARIANT@SETTING`` is the configuration run under that setting
-    (:mod:`benchmarks.settings`); one that the setting leaves unchanged reads the common run."""
-    from benchmarks.settings import get_setting, join_variant
+    (:mod:`benchmarks.definitions.settings`); one that the setting leaves unchanged reads the common run."""
+    from benchmarks.definitions.settings import get_setting, join_variant
 
     rows = (*WHY_METHODS, *((*WHY_BOUNDS, *WHY_CLAIM_BASELINES) if with_bounds else ()))
     entries = []

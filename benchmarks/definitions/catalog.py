@@ -33,6 +33,11 @@ log = logging.getLogger(__name__)
 
 BASELINE_VARIANT = "default"
 
+BASELINE_MODULE = "benchmarks.catalog"
+"""What a baseline's ``config.json`` records as its module (``method.module``): the catalog's path when
+the first runs were stored, kept so that run folders stay byte-identical across the move to
+:mod:`benchmarks.definitions`. Informational only: :func:`get_entry` resolves a baseline by its name."""
+
 
 @dataclass(frozen=True)
 class MethodEntry:
@@ -40,7 +45,7 @@ class MethodEntry:
 
     name: str
     module: str
-    """Importable module path (``methods.td3_vtm``; ``benchmarks.catalog`` for baselines)."""
+    """Importable module path (``methods.td3_vtm``; ``benchmarks.definitions.catalog`` for baselines)."""
     config_cls: type
     variants: dict[str, dict[str, Any]]
     default_variant: str
@@ -66,8 +71,8 @@ class MethodEntry:
 
     def check_variant(self, variant: str) -> None:
         """``variant`` is one of ``variants``, or ``VARIANT@SETTING`` with a known setting
-        (:mod:`benchmarks.settings`)."""
-        from benchmarks.settings import split_variant
+        (:mod:`benchmarks.definitions.settings`)."""
+        from benchmarks.definitions.settings import split_variant
 
         base, _ = split_variant(variant)
         if base not in self.variants:
@@ -75,7 +80,7 @@ class MethodEntry:
 
     def variant_overrides(self, variant: str) -> dict[str, Any]:
         """The config overrides of ``variant`` (of its base variant for ``VARIANT@SETTING``)."""
-        from benchmarks.settings import split_variant
+        from benchmarks.definitions.settings import split_variant
 
         self.check_variant(variant)
         return dict(self.variants[split_variant(variant)[0]])
@@ -95,7 +100,7 @@ class MethodEntry:
 
     def _canonical_variant(self, variant: str) -> str:
         self.check_variant(variant)
-        from benchmarks import settings
+        from benchmarks.definitions import settings
 
         variant, setting = settings.split_variant(variant)
         config = replace_checked(self.config_cls(), self.variants[variant])
@@ -250,7 +255,7 @@ def _baseline(
 
     return MethodEntry(
         name=name,
-        module=__name__,
+        module=BASELINE_MODULE,
         config_cls=config_cls,
         variants={BASELINE_VARIANT: {}},
         default_variant=BASELINE_VARIANT,

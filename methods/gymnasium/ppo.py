@@ -141,7 +141,7 @@ INTERPRETATIONS: dict[str, str] = {
 
 
 def training_env(config: Config) -> TrainingEnv:
-    """PPO trains on Gymnasium tasks through :class:`aorbench.gym_bridge.GymVecEnv`; on the
+    """PPO trains on Gymnasium tasks through :class:`aorbench.gymnasium.gym_bridge.GymVecEnv`; on the
     viewpoint-planning env it would take continuous moves, 12 per episode."""
     return TrainingEnv(env=EnvConfig(actions="continuous", threshold=None), num_envs=config.num_envs)
 
