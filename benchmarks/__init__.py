@@ -1,16 +1,20 @@
-"""The harness (docs/design.md section 5, with a picture of its layers).
+"""The harness (docs/design.md section 5, with a picture of its floors).
 
-Shared definitions:
+The top level holds only the commands, each a thin door that parses its flags into a frozen
+options object and calls the floors below:
 
-- :mod:`benchmarks.definitions.catalog`: the one registry: learning methods and baselines behind one interface;
-- :mod:`benchmarks.definitions.profiles`: ``smoke`` / ``quick`` / ``paper`` (budgets, seeds, arms, starts);
-- :mod:`benchmarks.definitions.studies`: every figure of the papers as a named study of (method, variant).
+- ``python -m benchmarks.replicate`` (every study of the three papers, then the Gymnasium studies
+  and the report) and ``python -m benchmarks.ablation NAME`` (one study);
+- ``python -m benchmarks.report`` (the report from stored runs alone) and
+  ``python -m benchmarks.compare`` (does a change move an accuracy or a verdict?);
+- ``python -m benchmarks.thesis`` and ``python -m benchmarks.validation`` (the Gymnasium studies).
 
-The results seam, :mod:`benchmarks.store.results`: the one module that writes and reads stored runs.
+The floors, one package each (import-linter's layers contract, ``tox -e lint``):
 
-The running wing (:mod:`benchmarks.running`: ``grid``, ``executors``) with its commands
-``python -m benchmarks.replicate`` and ``python -m benchmarks.ablation``; the reporting wing
-(:mod:`benchmarks.reporting`: ``stats``, ``claims``, ``tables``, ``figures``, ``dataset_summary``)
-with its commands ``python -m benchmarks.report`` and ``python -m benchmarks.compare``. The
-reporting wing never imports the running wing (an import-linter contract, ``tox -e lint``).
+- :mod:`benchmarks.running` and :mod:`benchmarks.reporting`, the two wings, which never import
+  each other;
+- :mod:`benchmarks.store`, the results seam, which both wings import and which imports neither;
+- :mod:`benchmarks.definitions`: the catalog, studies, profiles and settings.
+
+Each floor the Gymnasium family touches has a room of its own, ``gymnasium/``.
 """

@@ -20,7 +20,7 @@ import sys
 
 from aorbench.errors import OneLineParser, cli_entry
 from benchmarks.definitions.studies import STUDIES, StudyUnavailable, get_study, resolve
-from benchmarks.replicate import add_grid_arguments, run_cli
+from benchmarks.replicate import add_grid_arguments, grid_options, run_cli
 
 #: Studies on Gymnasium tasks, outside the viewpoint-planning grid: name -> (module, what it replicates).
 #: Each module has its own ``main(argv)`` taking ``--profile smoke|quick|paper``.
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.name is None:
         parser.error("name a study (python -m benchmarks.ablation --list shows them)")
-    return run_cli(args, [get_study(args.name)], strict=True)
+    return run_cli(grid_options(args), [get_study(args.name)], strict=True)
 
 
 if __name__ == "__main__":

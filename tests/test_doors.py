@@ -18,7 +18,10 @@ import pytest
 from aorbench import errors
 from aorbench.errors import AorError, check_output_folder, cli_entry
 from benchmarks import ablation, replicate, report
-from benchmarks.running import executors
+from benchmarks.definitions.profiles import get_profile
+from benchmarks.definitions.studies import get_study
+from benchmarks.running import executors, planning, session
+from benchmarks.running.grid import DatasetRef, build_grid
 from benchmarks.store import results
 from tests.conftest import SMALL_SYNTH
 from tests.test_report import write_synthetic_runs
@@ -40,7 +43,7 @@ def _grid(tmp_path, *extra: str) -> list[str]:
 # Output folders --------------------------------------------------------------------------------------
 @pytest.mark.parametrize("main", [replicate.main, ablation.main], ids=["replicate", "ablation"])
 def test_a_results_folder_that_is_a_file_is_refused_before_any_work(main, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(replicate, "load_dataset", lambda *a, **k: pytest.fail("the data set was loaded"))
+    monkeypatch.setattr(planning, "load_dataset", lambda *a, **k: pytest.fail("the data set was loaded"))
     target = tmp_path / "results"
     target.write_text("not a folder")
     argv = ["--profile", "smoke", "--dataset", "synth", *SMALL, "--results", str(target)]
@@ -56,7 +59,7 @@ def test_an_unwritable_results_folder_is_refused(tmp_path, capsys, monkeypatch):
     real_access = os.access
     # The suite may run as root, whom a chmod does not stop: deny the access check for this folder alone.
     monkeypatch.setattr(errors.os, "access", lambda path, mode: Path(path) != folder and real_access(path, mode))
-    monkeypatch.setattr(replicate, "load_dataset", lambda *a, **k: pytest.fail("the data set was loaded"))
+    monkeypatch.setattr(planning, "load_dataset", lambda *a, **k: pytest.fail("the data set was loaded"))
     assert replicate.main(_grid(tmp_path, "--results", str(folder / "results"))) == 2
     assert f"{folder} is not writable" in _one_error_line(capsys)
 
@@ -74,7 +77,7 @@ def test_a_full_disk_is_one_line_naming_the_path_and_the_lock_is_released(tmp_pa
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(where))
 
-    monkeypatch.setattr(replicate, "write_run", full)
+    monkeypatch.setattr(session, "write_run", full)
     argv = _grid(tmp_path, "--results", str(tmp_path / "results"), "--workers", "1", "--no-report")
     assert replicate.main(argv) == 2
     err = capsys.readouterr().err  # the grid's progress lines, then one error line and no traceback
@@ -151,7 +154,7 @@ def test_the_report_lists_every_corrupt_folder(tmp_path, capsys):
 
 # Ray --------------------------------------------------------------------------------------------------
 def test_a_dead_ray_address_fails_fast_with_one_line(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(replicate, "load_dataset", lambda *a, **k: pytest.fail("the data set was loaded"))
+    monkeypatch.setattr(planning, "load_dataset", lambda *a, **k: pytest.fail("the data set was loaded"))
     started = time.monotonic()
     argv = _grid(tmp_path, "--results", str(tmp_path / "r"), "--executor", "ray", "--address", "127.0.0.1:1")
     assert replicate.main(argv) == 2
@@ -230,12 +233,14 @@ def test_a_signal_stops_the_driver_and_releases_the_lock(tmp_path, small_synth, 
 
 # Where a study's report goes -----------------------------------------------------------------------------
 def test_a_grid_of_another_results_folder_reports_into_it(tmp_path):
-    parse = ablation.make_parser().parse_args
-    assert replicate.report_dir(parse(["vtm"])) == Path("paper_tables")
-    assert replicate.report_dir(parse(["vtm", "--results", "results"])) == Path("paper_tables")
-    assert replicate.report_dir(parse(["vtm", "--results", str(tmp_path / "R")])) == tmp_path / "R" / "paper_tables"
+    def parse(argv):
+        return replicate.grid_options(ablation.make_parser().parse_args(argv))
+
+    assert planning.report_dir(parse(["vtm"])) == Path("paper_tables")
+    assert planning.report_dir(parse(["vtm", "--results", "results"])) == Path("paper_tables")
+    assert planning.report_dir(parse(["vtm", "--results", str(tmp_path / "R")])) == tmp_path / "R" / "paper_tables"
     chosen = parse(["vtm", "--results", str(tmp_path / "R"), "--report-dir", str(tmp_path / "elsewhere")])
-    assert replicate.report_dir(chosen) == tmp_path / "elsewhere"
+    assert planning.report_dir(chosen) == tmp_path / "elsewhere"
 
 
 def test_a_study_run_with_its_own_results_leaves_paper_tables_alone(tmp_path, capsys, monkeypatch, small_synth):
@@ -259,13 +264,13 @@ def test_the_main_job_says_what_it_will_do_before_building_the_data_set(tmp_path
         said.append(capsys.readouterr().out)
         raise Stop
 
-    monkeypatch.setattr(replicate, "load_dataset", load)
+    monkeypatch.setattr(planning, "load_dataset", load)
     argv = ["--profile", "paper", "--dataset", "synth", "--results", str(tmp_path / "r"), "--only", "vtm"]
     with pytest.raises(Stop):
         replicate.main(argv)
     (out,) = said
-    grid = replicate.build_grid(
-        [replicate.get_study("vtm")], replicate.get_profile("paper"), replicate.DatasetRef("synth", "0" * 64)
+    grid = build_grid(
+        [get_study("vtm")], get_profile("paper"), DatasetRef("synth", "0" * 64)
     )
     assert f"about to run the paper profile on synth: {len(grid.runs)} runs" in out
     assert "cost: unknown until calibrated" in out

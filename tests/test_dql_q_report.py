@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 import torch
 
-from benchmarks import report
+from benchmarks.reporting import builder
 from benchmarks.store.results import RunKey
 
 
@@ -35,11 +35,11 @@ def test_q_table_by_hand(monkeypatch):
         "eval_config": {"state": "belief+history"}
     }
     stored = SimpleNamespace(configs=configs, runs_root=Path("unused"))
-    monkeypatch.setattr(report.results, "load_run_policy", lambda root, key: SimpleNamespace(q=keys[key]))
+    monkeypatch.setattr(builder.results, "load_run_policy", lambda root, key: SimpleNamespace(q=keys[key]))
     beliefs = torch.log(torch.tensor([[1.0, 1e-30], [1e-30, 1.0]]))  # e1 and e2 (exp gives them back)
     tracks = SimpleNamespace(log_beliefs=beliefs)
-    monkeypatch.setattr(report.TrackSet, "from_dataset", lambda dataset, arm, split: tracks)
-    table = report.dql_q_table(stored, dataset=object())
+    monkeypatch.setattr(builder.TrackSet, "from_dataset", lambda dataset, arm, split: tracks)
+    table = builder.dql_q_table(stored, dataset=object())
     rows = {row["variant"]: row for row in table.display.to_dict("records")}
     assert set(rows) == {"original", "dqn"}
     # original: Q(e1) = Q(e2) = (1, 1.5): greedy 1.5 twice, spread 0, one move (the second), gap 0.5.
@@ -54,4 +54,4 @@ def test_q_table_by_hand(monkeypatch):
 def test_no_dql_run_no_table():
     key = RunKey("synth", "h", "paper", "random", "default", "left", 0)
     stored = SimpleNamespace(configs={key: {}}, runs_root=None)
-    assert report.dql_q_table(stored, dataset=object()) is None
+    assert builder.dql_q_table(stored, dataset=object()) is None

@@ -6,12 +6,16 @@ import json
 
 import pytest
 
-from benchmarks import gymnasium_studies, replicate, validation
+from benchmarks import replicate
+from benchmarks.definitions.gymnasium import validation_definition
 from benchmarks.definitions.gymnasium.thesis_definition import PROFILES
+from benchmarks.running.gymnasium import studies_runner
 
 
 def _args(tmp_path, *extra):
-    return replicate.make_parser().parse_args(["--profile", "smoke", "--results", str(tmp_path), *extra])
+    return replicate.grid_options(
+        replicate.make_parser().parse_args(["--profile", "smoke", "--results", str(tmp_path), *extra])
+    )
 
 
 def test_a_full_replicate_plans_both_studies_and_the_flag_leaves_them_out(tmp_path):
@@ -21,12 +25,13 @@ def test_a_full_replicate_plans_both_studies_and_the_flag_leaves_them_out(tmp_pa
     assert {run.name for run in thesis} == set(PROFILES["smoke"].cells)
     cases = {run.name.split("/")[0] for run in plan.runs if run.study == "validation"}
     assert cases == {"pendulum-td3", "pendulum-ppo"}  # smoke and quick: the default pair
-    thesis_paper = {run.name for run in gymnasium_studies.thesis_runs("paper", tmp_path)}
+    thesis_paper = {run.name for run in studies_runner.thesis_runs("paper", tmp_path)}
     assert thesis_paper and not any("-pixels-" in name for name in thesis_paper)  # days per run on a CPU
     assert any("-pixels-" in name for name in {run.name for run in thesis})  # smoke keeps them
-    paper = gymnasium_studies.validation_runs("paper", tmp_path)
+    paper = studies_runner.validation_runs("paper", tmp_path)
     cases = {run.name.split("/")[0] for run in paper}
-    assert cases == set(validation.CASES) and {"reacher-td3", "reacher-ppo", "reacher-ddpg", "reacher-dqn"} <= cases
+    assert cases == set(validation_definition.CASES)
+    assert {"reacher-td3", "reacher-ppo", "reacher-ddpg", "reacher-dqn"} <= cases
     assert len(plan.to_do) == len(plan.runs) and all(run.seconds is None for run in plan.runs)
     assert replicate.gymnasium_plan(_args(tmp_path, "--no-gymnasium"), full=True) is None
     assert replicate.gymnasium_plan(_args(tmp_path), full=False) is None  # --only / --method: a partial grid
@@ -41,7 +46,7 @@ def test_finished_runs_are_done_and_time_the_rest(tmp_path):
     (quick / "ppo-pixels-continuous-seed1.json").write_text(
         json.dumps({"steps": 1000, "wall_s": 100.0, "frame_size": 64})
     )
-    plan = gymnasium_studies.plan("smoke", tmp_path)
+    plan = studies_runner.plan("smoke", tmp_path)
     by_name = {run.name: run for run in plan.runs if run.study == "thesis-reacher"}
     assert by_name["ppo-feature-N5"].done and not by_name["ppo-pixels-continuous"].done
     steps = by_name["ppo-pixels-continuous"].steps
@@ -53,4 +58,4 @@ def test_finished_runs_are_done_and_time_the_rest(tmp_path):
 
 def test_an_unknown_profile_is_one_line():
     with pytest.raises(Exception, match="no profile 'huge'"):
-        gymnasium_studies.plan("huge", None)
+        studies_runner.plan("huge", None)

@@ -11,6 +11,7 @@ from benchmarks import ablation, replicate
 from benchmarks.definitions.profiles import get_profile
 from benchmarks.definitions.studies import STUDIES
 from benchmarks.reporting import tables
+from benchmarks.running import estimation, session
 from benchmarks.running.grid import DatasetRef, build_grid, with_precision
 from benchmarks.store import results
 from methods.examples import cem_linear
@@ -161,7 +162,7 @@ def test_a_grid_says_its_cost_and_how_to_resume_and_weights_its_bar_by_time(caps
     capsys.readouterr()
     assert replicate.main(argv) == 0
     err = capsys.readouterr().err
-    expected = replicate._duration(replicate.makespan(list(per_run.values()), workers=1))
+    expected = estimation.duration(estimation.makespan(list(per_run.values()), workers=1))
     assert f"estimated {expected} on 1 worker" in err and "the same command resumes where it stopped" in err
     assert "(ETA from the estimate)" in err  # the dry run covered every run: the bar is one of time
 
@@ -171,26 +172,26 @@ def test_run_weights_are_estimated_seconds_only_when_every_run_has_one():
     spec = build_grid([], get_profile("smoke"), DatasetRef("synth", "ab" * 32), extra_runs=extra).runs
     names = [s.key.folder_name for s in spec]
     assert len(names) >= 2
-    weights, weighted = replicate.run_weights(spec, {name: 10.0 * (i + 1) for i, name in enumerate(names)})
+    weights, weighted = session.run_weights(spec, {name: 10.0 * (i + 1) for i, name in enumerate(names)})
     assert weighted and weights == [10.0 * (i + 1) for i in range(len(names))]
     partial = {names[0]: 5.0}
-    assert replicate.run_weights(spec, partial) == ([1.0] * len(names), False)  # one run lacks an estimate
-    assert replicate.run_weights(spec, {}) == ([1.0] * len(names), False)
+    assert session.run_weights(spec, partial) == ([1.0] * len(names), False)  # one run lacks an estimate
+    assert session.run_weights(spec, {}) == ([1.0] * len(names), False)
 
 
 def test_calibrated_estimates_scale_with_work_and_starts(example_registered):
     spec = build_grid([], get_profile("quick"), DatasetRef("synth", "ab" * 32), extra_runs=[("cem_linear", None)]).runs[
         0
     ]
-    own = replicate.Calibration(fixed_s=1.0, per_work_s=0.001, eval_s=2.0, eval_starts=1000, work_fields=None)
+    own = estimation.Calibration(fixed_s=1.0, per_work_s=0.001, eval_s=2.0, eval_starts=1000, work_fields=None)
     assert own.estimate(spec, candidates=10_000) == pytest.approx(1.0 + 0.001 * 10 * 16 * 64 + 2.0 * 2000 / 1000)
-    fields = replicate.Calibration(
+    fields = estimation.Calibration(
         fixed_s=1.0, per_work_s=0.5, eval_s=2.0, eval_starts=1000, work_fields=("iterations",)
     )
     assert fields.estimate(spec, candidates=500) == pytest.approx(1.0 + 0.5 * 10 + 2.0 * 500 / 1000)
     # A run that evaluates another run's policy (an evaluation-only setting) pays evaluation only.
     assert fields.estimate(spec, candidates=500, trains=False) == pytest.approx(2.0 * 500 / 1000)
-    assert replicate.makespan([5.0, 4.0, 3.0, 3.0, 1.0], workers=2) == 8.0
+    assert estimation.makespan([5.0, 4.0, 3.0, 3.0, 1.0], workers=2) == 8.0
 
 
 def test_ablation_list_names_every_study_with_its_figure(capsys):

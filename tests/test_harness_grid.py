@@ -25,7 +25,8 @@ import pytest
 
 import methods
 from benchmarks import replicate
-from benchmarks.definitions.studies import get_study, resolve
+from benchmarks.definitions.studies import STUDIES, get_study, resolve
+from benchmarks.running import planning, session
 from benchmarks.store import results
 from tests.conftest import SMALL_SYNTH
 
@@ -144,7 +145,7 @@ def test_smoke_replicate_end_to_end(tmp_path, capsys):
     single = runs[runs["method"] == "single_view"]
     assert single["accuracy"].nunique() == 1  # never moves
     assert (tmp_path / "results" / "all_runs.parquet").exists()
-    if importlib.util.find_spec("benchmarks.report") is not None:
+    if importlib.util.find_spec("benchmarks.reporting.builder") is not None:
         assert report_dir.is_dir() and any(report_dir.iterdir())
     # A second invocation finds everything done and trains nothing.
     capsys.readouterr()
@@ -351,7 +352,8 @@ def test_the_whole_smoke_grid(tmp_path):
     argv.remove("--no-report")
     assert replicate.main(argv) == 0
     runs = results.load_runs(tmp_path / "results" / "runs")
-    grid = replicate.plan(replicate.make_parser().parse_args(argv), list(replicate.STUDIES.values()), False)[0].grid
+    options = replicate.grid_options(replicate.make_parser().parse_args(argv))
+    grid = planning.plan(options, list(STUDIES.values()), False)[0].grid
     assert len(runs.groupby(list(results.KEY_FIELDS))) == len(grid.runs)
 
 
@@ -405,7 +407,7 @@ def test_a_twin_stored_before_cpu_times_were_recorded_is_reused(tmp_path):
         policy=RandomContinuous(),
         provenance={"wall_time_s": {"train": 3.0, "eval": 1.0}},
     )
-    trained = replicate.trained_policy(tmp_path, reusing)
+    trained = session.trained_policy(tmp_path, reusing)
     assert trained is not None and trained.train_cpu_s is None
     json.dumps({"train_cpu_s": trained.train_cpu_s}, allow_nan=False)
-    assert replicate.trained_policy(tmp_path, twin) is None  # the common run reuses nothing
+    assert session.trained_policy(tmp_path, twin) is None  # the common run reuses nothing

@@ -16,7 +16,8 @@ import baselines
 from aorbench.config import config_to_dict, replace_checked
 from aorbench.dataset import BeliefDataset
 from aorbench.evaluate import EvalConfig
-from benchmarks.report import build_report, main
+from benchmarks.report import main
+from benchmarks.reporting.builder import build_report
 from benchmarks.store import results
 from data.rendered_report import EXAMPLES_FILE
 from data.store import cache_root, save

@@ -10,6 +10,8 @@ import torch
 import methods
 from aorbench.errors import AorError
 from benchmarks import replicate
+from benchmarks.running import estimation
+from benchmarks.running import session as grid_session
 from benchmarks.running.executors import make_executor
 from benchmarks.store import results
 from methods.examples.cem_linear import LinearBeliefPolicy
@@ -18,23 +20,23 @@ from tests.conftest import SMALL_SYNTH
 
 def test_longest_first_on_hand_made_durations():
     # 5 | 4 -> 5, 4; 3 -> 5, 7; 3 -> 8, 7; 1 -> 8, 8.
-    assert replicate.makespan([5.0, 4.0, 3.0, 3.0, 1.0], workers=2) == 8.0
+    assert estimation.makespan([5.0, 4.0, 3.0, 3.0, 1.0], workers=2) == 8.0
     # Longest first is not optimal: 3 | 3, then 2, 2, 2 -> 7 (3+2+2 | 3+2), where 6 (3+3 | 2+2+2) exists.
-    assert replicate.makespan([2.0, 3.0, 2.0, 3.0, 2.0], workers=2) == 7.0
+    assert estimation.makespan([2.0, 3.0, 2.0, 3.0, 2.0], workers=2) == 7.0
     # The order given does not matter; the longest run bounds the wall time from below.
-    assert replicate.makespan([1.0, 10.0, 1.0], workers=4) == 10.0
-    assert replicate.makespan([4.0, 4.0, 4.0], workers=1) == 12.0
-    assert replicate.makespan([], workers=3) == 0.0
+    assert estimation.makespan([1.0, 10.0, 1.0], workers=4) == 10.0
+    assert estimation.makespan([4.0, 4.0, 4.0], workers=1) == 12.0
+    assert estimation.makespan([], workers=3) == 0.0
 
 
 def test_a_cluster_is_the_same_simulation_over_nodes_x_workers_slots():
     estimates = {"a": 6.0, "b": 5.0, "c": 4.0, "d": 3.0, "e": 2.0, "f": 2.0}
     # One machine, 2 workers: 6 | 5; 4 -> 6, 9; 3 -> 9, 9; 2 -> 11, 9; 2 -> 11, 11.
-    assert replicate.cluster_wall_s(estimates, workers=2, nodes=1) == 11.0
+    assert estimation.cluster_wall_s(estimates, workers=2, nodes=1) == 11.0
     # Two machines, 4 slots: 6 | 5 | 4 | 3; 2 -> 6, 5, 4, 5; 2 -> 6, 5, 6, 5.
-    assert replicate.cluster_wall_s(estimates, workers=2, nodes=2) == 6.0
+    assert estimation.cluster_wall_s(estimates, workers=2, nodes=2) == 6.0
     # More slots than runs: the longest run.
-    assert replicate.cluster_wall_s(estimates, workers=2, nodes=8) == 6.0
+    assert estimation.cluster_wall_s(estimates, workers=2, nodes=8) == 6.0
 
 
 def test_longest_first_stays_within_the_goal_on_a_paper_like_mix():
@@ -43,7 +45,7 @@ def test_longest_first_stays_within_the_goal_on_a_paper_like_mix():
     durations = [5_600.0] * 220 + [1_900.0] * 180 + [600.0] * 120 + [5.0] * 60
     for slots in (2, 8, 32):
         floor = max(sum(durations) / slots, max(durations))
-        assert replicate.makespan(durations, slots) / floor <= results.SCHEDULING_GOAL
+        assert estimation.makespan(durations, slots) / floor <= results.SCHEDULING_GOAL
 
 
 def test_the_scheduling_ratio_of_a_session():
@@ -55,7 +57,7 @@ def test_the_scheduling_ratio_of_a_session():
     assert results.scheduling_ratio(serial_tail) == pytest.approx(1.1)
     for workers in (None, 0, float("nan")):
         assert results.scheduling_ratio({**session, "workers": workers}) is None
-    line = replicate.scheduling_line({**session, "wall_s": 12.4})
+    line = grid_session.scheduling_line({**session, "wall_s": 12.4})
     assert "1.24 x the floor max(compute / workers, longest run) = 0 min 10 s" in line and "on 2 workers" in line
 
 
@@ -65,7 +67,7 @@ def test_a_finished_grid_closes_with_its_scheduling_ratio(tmp_path, capsys, monk
     argv = ["--profile", "smoke", "--dataset", "synth", *small, "--results", str(tmp_path), "--no-report"]
     assert replicate.main([*argv, "--method", "cem_linear", "--seeds", "2", "--workers", "1"]) == 0
     (session,) = results.load_sessions(tmp_path).to_dict("records")
-    assert replicate.scheduling_line(session) in capsys.readouterr().err
+    assert grid_session.scheduling_line(session) in capsys.readouterr().err
     assert results.scheduling_ratio(session) >= 1.0  # a wall time never beats its own runs' seconds
 
 
@@ -79,8 +81,8 @@ def test_the_dry_run_estimates_one_machine_and_a_cluster(tmp_path, capsys, monke
     (estimate,) = (tmp_path / "estimates").iterdir()
     per_run = list(results.estimated_runs(estimate).values())
     assert len(per_run) == 6
-    one = replicate._duration(replicate.makespan(per_run, 2))
-    three = replicate._duration(replicate.makespan(per_run, 6))
+    one = estimation.duration(estimation.makespan(per_run, 2))
+    three = estimation.duration(estimation.makespan(per_run, 6))
     assert f"estimated wall time: {one} on 2 workers" in out
     assert f"cluster of 3 such machines (--executor ray): {three} on 3 nodes x 2 workers" in out
     assert replicate.main([*argv, *grid, "--nodes", "0"]) == 2
@@ -113,7 +115,7 @@ def test_finished_runs_estimate_by_their_cpu_time_else_their_wall_time(tmp_path)
     stored("ours", 0, {"wall_time_s": {"train": 900.0, "eval": 10.0}, "cpu_time_s": {"train": 440.0, "eval": 10.0}})
     stored("ours", 1, {"wall_time_s": {"train": 500.0, "eval": 10.0}, "cpu_time_s": {"train": 480.0, "eval": 10.0}})
     stored("woBC", 0, {"wall_time_s": {"train": 300.0, "eval": 5.0}})
-    measured = replicate._measured_seconds(tmp_path)
+    measured = estimation._measured_seconds(tmp_path)
     assert measured == {("td3_vtm", "ours", "paper"): 470.0, ("td3_vtm", "woBC", "paper"): 305.0}
 
 
@@ -145,17 +147,17 @@ def test_finished_runs_correct_the_extrapolation_of_the_runs_to_do():
     measured[("oracle", "default", "paper")] = 90.0
     measured[("td3_vtm", "woBC@first-frame", "paper")] = 5.0
     guesses = {"ppo_de": 2_400.0, "td3_vtm": 400.0, "dql": 200.0, "oracle": 60.0}
-    corrections = replicate.measured_corrections(
+    corrections = estimation.measured_corrections(
         plan, measured, lambda s: guesses[s.key.method], calibrated={"ppo_de", "td3_vtm", "dql"}
     )
     assert corrections[("ppo_de", None)] == (pytest.approx((0.75 + 0.8) / 2), 2)
     assert corrections[("td3_vtm", "ours")] == (pytest.approx(1.25), 1)
     assert corrections[("td3_vtm", None)] == (pytest.approx(1.0), 2)
     assert ("oracle", None) not in corrections and ("dql", None) not in corrections
-    assert replicate.correction(corrections, to_do["ppo"]) == pytest.approx(0.775)  # the method's mean
-    assert replicate.correction(corrections, to_do["ours"]) == pytest.approx(1.25)  # its own variant's
-    assert replicate.correction(corrections, to_do["ddpg"]) == pytest.approx(1.0)
-    assert replicate.correction(corrections, to_do["dql"]) == 1.0  # nothing finished: as extrapolated
+    assert estimation.correction(corrections, to_do["ppo"]) == pytest.approx(0.775)  # the method's mean
+    assert estimation.correction(corrections, to_do["ours"]) == pytest.approx(1.25)  # its own variant's
+    assert estimation.correction(corrections, to_do["ddpg"]) == pytest.approx(1.0)
+    assert estimation.correction(corrections, to_do["dql"]) == 1.0  # nothing finished: as extrapolated
 
 
 def test_only_a_learned_method_under_an_evaluation_only_setting_reuses_a_policy():

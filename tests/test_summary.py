@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from benchmarks.reporting import stats, summary
+from benchmarks.reporting import document, stats, summary
 from benchmarks.reporting.claims import evaluate_claims
 from benchmarks.reporting.stats import Verdict
 from benchmarks.reporting.tables import Table
@@ -118,14 +118,14 @@ def test_verdict_counts_per_paper():
 
 def test_tables_colour_their_verdicts_and_fold_when_long():
     short = Table("t", "A caption", pd.DataFrame({"verdict": ["holds", "budget too small", "holdsx"]}))
-    page = summary.table_html(short)
+    page = document.table_html(short)
     assert '<td class="v-holds">holds</td>' in page and '<td class="v-budget-too-small">' in page
     assert "<td>holdsx</td>" in page and "<details>" not in page
-    long = Table("t", "Long", pd.DataFrame({"verdict": ["fails"] * (summary.FOLD_ROWS + 1)}))
-    folded = summary.table_html(long)
-    assert folded.startswith("<details><summary") and f"({summary.FOLD_ROWS + 1} rows" in folded
+    long = Table("t", "Long", pd.DataFrame({"verdict": ["fails"] * (document.FOLD_ROWS + 1)}))
+    folded = document.table_html(long)
+    assert folded.startswith("<details><summary") and f"({document.FOLD_ROWS + 1} rows" in folded
     for verdict in Verdict:
-        assert f"td.{summary.verdict_class(verdict)}" in summary.verdict_style()
+        assert f"td.{document.verdict_class(verdict)}" in document.verdict_style()
 
 
 def test_methods_no_study_names_get_readable_labels():

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from benchmarks import ablation, thesis, validation
-from benchmarks.definitions.gymnasium import thesis_definition
-from benchmarks.reporting.gymnasium import thesis_claims, thesis_report
+from benchmarks.definitions.gymnasium import thesis_definition, validation_definition
+from benchmarks.reporting.gymnasium import thesis_claims, thesis_report, validation_summary
 from benchmarks.reporting.stats import Verdict
+from benchmarks.running.gymnasium import thesis_runner, validation_runner
 
 
 def test_both_studies_are_listed():
@@ -24,7 +25,7 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
                           "--report-dir", str(tmp_path / "p")])  # fmt: skip
     assert code == 0
     runs = thesis_report.load_runs(tmp_path / "r" / "thesis" / "smoke")
-    assert set(runs) == set(thesis.PROFILES["smoke"].cells)
+    assert set(runs) == set(thesis_definition.PROFILES["smoke"].cells)
     detection = runs["dqn-detection-N5"][0]["detection"]
     assert detection["steps"] >= 256 and 0 <= detection["fallbacks"] <= detection["steps"]
     assert runs["ppo-pixels-continuous"][0]["frame_size"] == 40
@@ -33,7 +34,7 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
         assert len(rows[0]["episode_returns"]) == rows[0]["steps"] // 128
         assert len(rows[0]["episode_quality"]) == len(rows[0]["episode_returns"])
         assert len(rows[0]["greedy"]["returns"]) == len(rows[0]["greedy"]["quality"]) == 4
-        assert rows[0]["protocol"] == thesis.protocol(thesis.PROFILES["smoke"])
+        assert rows[0]["protocol"] == thesis_runner.protocol(thesis_definition.PROFILES["smoke"])
         # Every training episode's return is its distance part plus its control part.
         for ret, quality in zip(rows[0]["episode_returns"], rows[0]["episode_quality"], strict=True):
             assert ret == pytest.approx(quality["distance_return"] + quality["control_return"], abs=1e-6)
@@ -70,7 +71,7 @@ def test_validation_smoke_trains_both_sides(tmp_path):
     assert summary[0]["margin"] == pytest.approx(0.1 * abs(summary[0]["random_return"]))
     row = json.loads((folder / "pendulum-td3-ours-smoke-seed0.json").read_text())
     assert row["steps"] == 400 and len(row["curve_returns"]) == 2
-    assert row["eval_episodes"] == 5 and row["warm_up"] == validation.WARM_UP
+    assert row["eval_episodes"] == 5 and row["warm_up"] == validation_definition.WARM_UP
     # A stored run of another evaluation is refused, not mixed in.
     code = validation.main(
         ["--profile", "smoke", "--cases", "pendulum-td3", "--seeds", "1", "--results", str(tmp_path)]
@@ -83,22 +84,22 @@ def _row(side: str, value: float, seed: int) -> dict:
 
 
 def test_validation_verdict_is_tost_equivalence_with_non_inferiority_beside():
-    mean, low, high = validation.t_interval(np.array([-150.0, -160.0, -170.0]))
+    mean, low, high = validation_summary.t_interval(np.array([-150.0, -160.0, -170.0]))
     assert mean == -160.0 and low == pytest.approx(-160 - 4.303 * 10 / np.sqrt(3), abs=0.01) and high > mean
     sb3 = np.array([-150.0, -160.0, -170.0])
     # ours - SB3 = -5, se sqrt(100/3 + 100/3) = 8.165, df 4: 90% CI -5 -+ 2.132 x 8.165 = [-22.4, 12.4].
-    same = validation.verdicts(sb3 - 5.0, sb3, margin=25.0)
+    same = validation_summary.verdicts(sb3 - 5.0, sb3, margin=25.0)
     np.testing.assert_allclose(same["ci90"], [-5 - 2.1318 * 8.165, -5 + 2.1318 * 8.165], atol=0.02)
     assert same["verdict"] == "equivalent" and same["non_inferiority"] == "non-inferior"
-    assert validation.verdicts(sb3 - 5.0, sb3, margin=20.0)["verdict"] == "inconclusive"  # -22.4 < -20
-    worse = validation.verdicts(sb3 - 150.0, sb3, margin=25.0)
+    assert validation_summary.verdicts(sb3 - 5.0, sb3, margin=20.0)["verdict"] == "inconclusive"  # -22.4 < -20
+    worse = validation_summary.verdicts(sb3 - 150.0, sb3, margin=25.0)
     assert worse["verdict"] == "different" and worse["non_inferiority"] == "inferior"
-    better = validation.verdicts(sb3 + 150.0, sb3, margin=25.0)
+    better = validation_summary.verdicts(sb3 + 150.0, sb3, margin=25.0)
     assert better["verdict"] == "different" and better["non_inferiority"] == "non-inferior"
-    one_seed = validation.verdicts(np.array([-160.0]), np.array([-160.0]), margin=25.0)
+    one_seed = validation_summary.verdicts(np.array([-160.0]), np.array([-160.0]), margin=25.0)
     assert one_seed["verdict"] == one_seed["non_inferiority"] == "inconclusive"
     rows = [*(_row("sb3", v, i) for i, v in enumerate(sb3)), *(_row("ours", v - 5, i) for i, v in enumerate(sb3))]
-    line = validation.summarise(rows, {"c": -250.0})[0]
+    line = validation_summary.summarise(rows, {"c": -250.0})[0]
     assert line["margin"] == 25.0 and line["verdict"] == "equivalent" and "zoo" not in line
 
 
@@ -132,8 +133,8 @@ def test_validation_smoke_on_reacher_v5_for_every_algorithm(tmp_path):
 
 
 def test_sb3_warms_up_as_ours_does_and_its_ddpg_gets_the_thesiss_two_learning_rates():
-    case = validation.CASES["thesis-ddpg"]
-    model, _, _ = validation.train_sb3(case, 300, 0)
+    case = validation_definition.CASES["thesis-ddpg"]
+    model, _, _ = validation_runner.train_sb3(case, 300, 0)
     assert [g["lr"] for g in model.actor.optimizer.param_groups] == [1e-4]
     assert [g["lr"] for g in model.critic.optimizer.param_groups] == [1e-3]
     obs = np.zeros((1, 10), dtype=np.float32)
@@ -153,21 +154,25 @@ def test_greedy_evaluation_uses_no_exploration():
     q = torch.nn.Linear(10, 25)
     policy = dql.EpsilonGreedyPolicy(10, (), 25, epsilon=1.0, q=q)  # acting would be uniformly random
     obs = torch.randn(64, 10)
-    act = thesis.greedy_act(policy)
+    act = thesis_runner.greedy_act(policy)
     assert torch.equal(act(obs), q(obs).argmax(-1))
     sampling = ppo.PPOPolicy((10,), "continuous", 2, 0, ppo.Config(), action="sample")
     with pytest.raises(Exception, match="mean action"):
-        thesis.greedy_act(sampling)
+        thesis_runner.greedy_act(sampling)
     mean = ppo.PPOPolicy((10,), "continuous", 2, 0, ppo.Config(mean_activation="tanh"), action="mean")
-    out = thesis.greedy_act(mean)(obs)
-    assert torch.equal(out, thesis.greedy_act(mean)(obs)) and float(out.abs().max()) < 1.0  # Table 5.5's tanh mean
+    out = thesis_runner.greedy_act(mean)(obs)
+    # Table 5.5's tanh mean
+    assert torch.equal(out, thesis_runner.greedy_act(mean)(obs)) and float(out.abs().max()) < 1.0
     # Zero torque (index 12 of 5 x 5 over [-1, 1]) in every episode: no control cost, return = distance part.
     config = ReacherConfig(actions="discrete", bins=5, episode_steps=8)
-    result = thesis.evaluate_greedy(lambda o: torch.full((o.shape[0],), 12), lambda: make_reacher(config), 3, 100)
+    def zero(o):
+        return torch.full((o.shape[0],), 12)
+
+    result = thesis_runner.evaluate_greedy(zero, lambda: make_reacher(config), 3, 100)
     assert len(result["returns"]) == len(result["quality"]) == 3
     for ret, quality in zip(result["returns"], result["quality"], strict=True):
         assert quality["control_return"] == 0.0 and ret == pytest.approx(quality["distance_return"])
-    again = thesis.evaluate_greedy(lambda o: torch.full((o.shape[0],), 12), lambda: make_reacher(config), 3, 100)
+    again = thesis_runner.evaluate_greedy(lambda o: torch.full((o.shape[0],), 12), lambda: make_reacher(config), 3, 100)
     assert again["returns"] == result["returns"]  # held-out targets: seeded, the same every time
 
 
@@ -198,7 +203,7 @@ def test_a_runs_folder_of_another_protocol_is_refused_and_the_dry_run_estimates(
 
 def test_every_cell_runs_and_quick_pixel_cells_share_their_tables_warm_up():
     assert all(cell.runnable for cell in thesis_definition.all_cells()) and not thesis_definition.NOT_RUNNABLE
-    quick, paper = thesis.PROFILES["quick"], thesis.PROFILES["paper"]
+    quick, paper = thesis_definition.PROFILES["quick"], thesis_definition.PROFILES["paper"]
     pixels, feature = thesis_definition.Cell("6.1", "pixels", 7), thesis_definition.Cell("6.1", "feature", 7)
     assert thesis_definition.budget(pixels, quick) == 1_280 and thesis_definition.budget(feature, quick) == 5_120
     # a quarter of 1,280

@@ -1,8 +1,8 @@
-"""The report's answer first: the summary at its top, the failed runs, and the HTML's coloured
-verdicts and folded long tables.
+"""The report's answer first: the summary at its top and the failed runs.
 
-Functions here return report blocks (:mod:`benchmarks.report`'s Heading, Text, TableBlock, ...),
-tables and figure files; ``report.build_document`` places them. They read the stored results only
+Functions here return report blocks (:mod:`benchmarks.reporting.document`'s Heading, Text,
+TableBlock, ...), tables and figure files; :func:`benchmarks.reporting.builder.build_document`
+places them. They read the stored results only
 through the objects the report already holds. The summary's findings are computed from the runs
 (never written by hand): each number with its 95% Welch CI, as the claims use. Where the summary
 counts planners that beat random, the p-values are Holm-adjusted across the planners; where it
@@ -13,8 +13,6 @@ biased upward by the pick; a number from one seed is labelled descriptive.
 
 from __future__ import annotations
 
-import html
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -24,9 +22,9 @@ from matplotlib.figure import Figure
 
 from benchmarks.definitions import catalog
 from benchmarks.definitions.studies import CROSS, STUDIES, ResolvedEntry, Study
-from benchmarks.report import Block, FigureBlock, Heading, Items, TableBlock, Text
 from benchmarks.reporting import figures, stats
 from benchmarks.reporting.claims import Accuracy, ClaimResult, budget_percent
+from benchmarks.reporting.document import Block, FigureBlock, Heading, Items, TableBlock, Text
 from benchmarks.reporting.stats import Verdict
 from benchmarks.reporting.tables import ONE_SEED, Table, interval
 from benchmarks.store import results
@@ -334,50 +332,3 @@ def summary_blocks(
     counts = verdict_counts(claim_results)
     blocks += [TableBlock(counts), Items(tuple(findings(tables, arms, claim_results)))]
     return blocks, [counts], files
-
-
-# HTML finishing: coloured verdicts, folded long tables ------------------------------------------------
-VERDICT_COLOURS = {
-    Verdict.HOLDS: "#d8f0d8",
-    Verdict.FAILS: "#f6d5d5",
-    Verdict.INCONCLUSIVE: "#fbf0c8",
-    Verdict.BUDGET_TOO_SMALL: "#e3e3f6",
-    Verdict.FAILED_RUN: "#f3c6a5",
-    Verdict.NOT_RUN: "#ececec",
-}
-FOLD_ROWS = 25
-"""Tables with more rows than this are folded behind their caption in the HTML (``<details>``)."""
-
-
-def verdict_class(verdict: Verdict) -> str:
-    return "v-" + str(verdict).replace(" ", "-")
-
-
-def verdict_style() -> str:
-    """CSS of the coloured verdict cells."""
-    return (
-        "".join(
-            f"td.{verdict_class(v)} {{ background: {colour}; font-weight: bold; }}\n"
-            for v, colour in VERDICT_COLOURS.items()
-        )
-        + "details > summary { cursor: pointer; color: #124; margin: .3em 0; }\n"
-        + ".contents .level-1 { margin-left: 1.5em; } .contents .level-2 { margin-left: 3em; font-size: .92em; }\n"
-    )
-
-
-_VERDICT_CELL = re.compile("<td>(" + "|".join(re.escape(html.escape(str(v))) for v in VERDICT_ORDER) + ")</td>")
-
-
-def table_html(table: Table) -> str:
-    """A table's HTML with its verdict cells coloured, folded behind its caption when it is long."""
-    body = _VERDICT_CELL.sub(
-        lambda match: f'<td class="{verdict_class(Verdict(html.unescape(match[1])))}">{match[1]}</td>', table.html()
-    )
-    caption = html.escape(table.caption)
-    rows = len(table.display)
-    if rows > FOLD_ROWS:
-        return (
-            f'<details><summary class="caption">{caption} ({rows} rows: click to open)</summary>'
-            f'<div class="table">{body}</div></details>'
-        )
-    return f'<p class="caption">{caption}</p><div class="table">{body}</div>'

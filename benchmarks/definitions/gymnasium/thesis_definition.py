@@ -1,7 +1,7 @@
 """The thesis study's definition: its cells (algorithm x observation x N), profiles, the thesis's
 published numbers and the interpretations of its gaps. Shared by the runner
-(:mod:`benchmarks.thesis`) and the report (:mod:`benchmarks.reporting.gymnasium.thesis_report`), so that
-the report never imports what trains.
+(:mod:`benchmarks.running.gymnasium.thesis_runner`) and the report
+(:mod:`benchmarks.reporting.gymnasium.thesis_report`), so that the report never imports what trains.
 """
 
 from __future__ import annotations
@@ -11,6 +11,9 @@ from dataclasses import dataclass
 THESIS_SEEDS = (1, 2, 4, 8, 10)
 BINS = (5, 7, 11)
 OBSERVATIONS = ("feature", "detection", "pixels")
+FAILED_SUBFOLDER = "failed"
+"""Where the runner stores a failed run's one-line error and traceback (``<cell>-seed<N>.json``) in its
+runs folder, and the report reads it."""
 
 #: table -> (algorithm, action kind, K of "the mean of the last K training episodes").
 TABLES: dict[str, tuple[str, str, int]] = {

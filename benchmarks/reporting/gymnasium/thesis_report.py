@@ -24,6 +24,7 @@ import pandas as pd
 
 from benchmarks.definitions.gymnasium.thesis_definition import (
     BINS,
+    FAILED_SUBFOLDER,
     INTERPRETATIONS,
     NOT_RUNNABLE,
     OBSERVATIONS,
@@ -38,13 +39,11 @@ from benchmarks.reporting.gymnasium import thesis_claims
 from benchmarks.reporting.gymnasium.thesis_claims import SCALES_FILE, converged
 
 SUCCESS_TOLERANCE = 0.019
-"""aorbench.gymnasium.reacher.SUCCESS_TOLERANCE (the report imports nothing that trains): the fingertip sphere
-(radius 0.01) touches the target sphere (radius 0.009)."""
+"""aorbench.gymnasium.reacher.SUCCESS_TOLERANCE (the report imports nothing that trains): the fingertip
+sphere (radius 0.01) touches the target sphere (radius 0.009)."""
 THESIS_TOLERANCE = 1e-4
 
 EPISODE = 128
-FAILED_SUBFOLDER = "failed"
-"""Where the runner stores a failed run's one-line error and traceback (``<cell>-seed<N>.json``)."""
 VALIDATION_FOLDER = "validation"
 """The validation's results folder beside the thesis's (``results/validation``)."""
 FRANKA_NOT_RUN = (

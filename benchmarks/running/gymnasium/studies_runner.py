@@ -1,8 +1,9 @@
-"""The Gymnasium studies that ``python -m benchmarks.replicate`` runs after the papers' grid: the
-thesis study on Reacher (:mod:`benchmarks.thesis`) and the validation against Stable-Baselines3
-(:mod:`benchmarks.validation`, the profile's
-cases :data:`~benchmarks.validation.REPLICATE_CASES`, both sides, seeds 0-9, 50 evaluation episodes
-per seed), at the grid's profile.
+"""The runner of the Gymnasium studies that ``python -m benchmarks.replicate`` runs after the papers'
+grid: the thesis study on Reacher (:mod:`benchmarks.running.gymnasium.thesis_runner`) and the
+validation against Stable-Baselines3 (:mod:`benchmarks.running.gymnasium.validation_runner`, the
+profile's cases
+:data:`~benchmarks.definitions.gymnasium.validation_definition.REPLICATE_CASES`, both sides, seeds
+0-9, 50 evaluation episodes per seed), at the grid's profile.
 
 Both store one JSON file per finished run and skip it when it exists, so an interrupted replicate
 resumes them too. :func:`plan` lists every run with whether it is done and its estimated seconds:
@@ -15,22 +16,24 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from aorbench.errors import AorError
-from benchmarks import validation
+from benchmarks.definitions.gymnasium import validation_definition
 from benchmarks.definitions.gymnasium.thesis_definition import PROFILES as THESIS_PROFILES
 from benchmarks.definitions.gymnasium.thesis_definition import Cell, all_cells, budget
+from benchmarks.running.gymnasium.validation_runner import ValidationOptions
 
 THESIS_STUDY = "thesis-reacher"
 VALIDATION_STUDY = "validation"
 THESIS_SUBFOLDER = "thesis"
 VALIDATION_SUBFOLDER = "validation"
-VALIDATION_SEEDS = tuple(range(validation.DEFAULT_SEEDS))
+VALIDATION_SEEDS = tuple(range(validation_definition.DEFAULT_SEEDS))
 """The validation's ten seeds (its command's default)."""
 VALIDATION_SIDES = ("ours", "sb3")
-VALIDATION_EVAL_EPISODES = validation.DEFAULT_EVAL_EPISODES
+VALIDATION_EVAL_EPISODES = validation_definition.DEFAULT_EVAL_EPISODES
 REPLICATE_LEAVES_OUT: dict[str, tuple[str, ...]] = {"paper": ("pixels",)}
 """Thesis observations a full replicate leaves out per profile: at the paper profile a pixel cell
 (1e5 steps of 256x256 frames) takes days on a CPU core (DQN ~6, DDPG ~40, measured per update), and
@@ -135,8 +138,8 @@ def thesis_runs(profile: str, results: Path) -> list[GymRun]:
 def validation_runs(profile: str, results: Path) -> list[GymRun]:
     root = results / VALIDATION_SUBFOLDER
     out = []
-    for name in validation.REPLICATE_CASES[profile]:
-        case = validation.CASES[name]
+    for name in validation_definition.REPLICATE_CASES[profile]:
+        case = validation_definition.CASES[name]
         steps = case.budgets[profile]
         for side in VALIDATION_SIDES:
             rate = _seconds_per_step(_rows(root, f"{name}-{side}-*-seed*.json"), profile, None)
@@ -149,16 +152,23 @@ def validation_runs(profile: str, results: Path) -> list[GymRun]:
 
 def plan(profile: str, results: Path) -> GymPlan:
     """Every run of both studies at ``profile`` under the results folder ``results``."""
-    if profile not in THESIS_PROFILES or profile not in validation.PROFILES:
+    if profile not in THESIS_PROFILES or profile not in validation_definition.PROFILES:
         raise AorError(f"the Gymnasium studies have no profile {profile!r} (choose from {', '.join(THESIS_PROFILES)})")
     return GymPlan(profile, tuple(thesis_runs(profile, results) + validation_runs(profile, results)))
 
 
-def run(gym_plan: GymPlan, results: Path, report_dir: Path) -> int:
-    """Run what is left of both studies (the thesis's report into ``report_dir/thesis``); 0 if all
-    succeeded. A study that cannot start (a missing package) is reported in one line and counted."""
-    from benchmarks import thesis
-
+def run(
+    gym_plan: GymPlan,
+    results: Path,
+    report_dir: Path,
+    thesis_study: Callable[..., int],
+    validation_study: Callable[[ValidationOptions], int],
+) -> int:
+    """Run what is left of both studies; 0 if all succeeded. A study that cannot start (a missing
+    package) is reported in one line and counted. ``thesis_study(profile, out, report_dir, only=...)``
+    and ``validation_study(options)`` train a study and write its report or summary (the commands'
+    :func:`benchmarks.thesis.run_study` and :func:`benchmarks.validation.run_and_summarise`): the
+    thesis's report goes into ``report_dir/thesis``."""
     status = 0
     for study in gym_plan.studies():
         try:
@@ -168,17 +178,19 @@ def run(gym_plan: GymPlan, results: Path, report_dir: Path) -> int:
                     what = ", ".join(left_out)
                     print(f"thesis-reacher: {what} cells left out at {gym_plan.profile} (days per run on a CPU)")
                 only = ",".join(cell.name for cell in replicate_cells(gym_plan.profile))
-                code = thesis.run_study(
+                code = thesis_study(
                     gym_plan.profile, results / THESIS_SUBFOLDER, report_dir / THESIS_SUBFOLDER, only=only
                 )
             else:
-                code = validation.main_run(
-                    list(validation.REPLICATE_CASES[gym_plan.profile]),
-                    gym_plan.profile,
-                    list(VALIDATION_SEEDS),
-                    list(VALIDATION_SIDES),
-                    results / VALIDATION_SUBFOLDER,
-                    VALIDATION_EVAL_EPISODES,
+                code = validation_study(
+                    ValidationOptions(
+                        profile=gym_plan.profile,
+                        cases=validation_definition.REPLICATE_CASES[gym_plan.profile],
+                        seeds=VALIDATION_SEEDS,
+                        sides=VALIDATION_SIDES,
+                        eval_episodes=VALIDATION_EVAL_EPISODES,
+                        out=results / VALIDATION_SUBFOLDER,
+                    )
                 )
         except (AorError, ImportError) as error:
             print(f"{study}: not run ({error})", flush=True)
