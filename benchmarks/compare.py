@@ -19,117 +19,16 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
-
-from aorbench.errors import AorError, cli_entry
-from benchmarks.reporting import stats
-from benchmarks.reporting.claims import budget_fractions, evaluate_claims
-from benchmarks.reporting.figures import configuration_entries, report_curve_metrics
-from benchmarks.reporting.tables import MISSING, ONE_SEED, Table, interval, number, per_seed_mean_accuracy
-from benchmarks.store.results import StoredResults, read_results
+from aorbench.errors import cli_entry
+from benchmarks.reporting.comparison import CompareOptions, compare, to_markdown
+from benchmarks.reporting.figures import report_curve_metrics
+from benchmarks.store.results import read_results
 
 
-@dataclass(frozen=True)
-class Comparison:
-    """The two tables of a comparison and its one-line summary."""
-
-    accuracy: Table
-    claims: Table
-    summary: str
-
-
-def _per_seed(stored: StoredResults) -> dict[tuple[str, str, str], np.ndarray]:
-    """(arm, method, variant) -> mean accuracy over k = 1..T per seed, for every stored configuration."""
-    values = {}
-    for arm in stored.arms:
-        for entry in configuration_entries(stored):
-            runs = stored.tables.runs_of(entry, arm)
-            if not runs.empty:
-                values[(arm, entry.method, entry.variant)] = per_seed_mean_accuracy(runs).to_numpy()
-    return values
-
-
-def _changed_text(code: int, one_seed: bool) -> str:
-    if one_seed:
-        return f"untested ({ONE_SEED})"
-    return {1: "yes: B higher", -1: "yes: B lower", 0: "no"}[code]
-
-
-def compare(reference: StoredResults, change: StoredResults) -> Comparison:
-    """The accuracy and claims tables of ``change`` against ``reference`` (same data set)."""
-    if reference.dataset_hash != change.dataset_hash:
-        raise AorError(
-            f"the folders hold different data sets ({reference.dataset} {reference.dataset_hash[:8]}, "
-            f"{change.dataset} {change.dataset_hash[:8]}): compare results of one data set"
-        )
-    a, b = _per_seed(reference), _per_seed(change)
-    shared_keys = sorted(key for key in a if key in b)
-    if not shared_keys:
-        raise AorError("the two folders share no configuration (method, variant, arm)")
-    estimates = [stats.contrast([b[key], a[key]], [1.0, -1.0]) for key in shared_keys]
-    codes, adjusted = stats.change_decisions(
-        np.array([e.value for e in estimates]), np.array([e.se for e in estimates]), np.array([e.df for e in estimates])
-    )
-    one_seed = [min(a[key].size, b[key].size) < 2 for key in shared_keys]
-    accuracy = pd.DataFrame(
-        {
-            "arm": [arm for arm, _, _ in shared_keys],
-            "configuration": [f"{method}/{variant}" for _, method, variant in shared_keys],
-            "seeds A, B": [f"{a[key].size}, {b[key].size}" for key in shared_keys],
-            "A": [number(a[key].mean()) for key in shared_keys],
-            "B": [number(b[key].mean()) for key in shared_keys],
-            "B - A": [number(e.value) for e in estimates],
-            "95% CI of B - A": [interval(e.ci_low, e.ci_high) for e in estimates],
-            "p (Holm)": [MISSING if single else number(p) for p, single in zip(adjusted, one_seed, strict=True)],
-            "changed": [_changed_text(int(c), single) for c, single in zip(codes, one_seed, strict=True)],
-        }
-    )
-    verdicts_a = {
-        (r.claim.id, r.arm): r.verdict.value
-        for r in evaluate_claims(reference.tables, budgets=budget_fractions(reference.configs))
-    }
-    verdicts_b = {
-        (r.claim.id, r.arm): r.verdict.value
-        for r in evaluate_claims(change.tables, budgets=budget_fractions(change.configs))
-    }
-    shared = [key for key in verdicts_a if key in verdicts_b]
-    claims = pd.DataFrame(
-        {
-            "claim": [name for name, _ in shared],
-            "arm": [arm for _, arm in shared],
-            "verdict A": [verdicts_a[key] for key in shared],
-            "verdict B": [verdicts_b[key] for key in shared],
-            "changed": ["yes" if verdicts_a[key] != verdicts_b[key] else "no" for key in shared],
-        }
-    )
-    changed = sum(verdicts_a[key] != verdicts_b[key] for key in shared)
-    untested = sum(one_seed)
-    summary = (
-        f"{int(np.count_nonzero(codes))} of {len(shared_keys)} configurations changed their mean accuracy detectably "
-        f"(Welch's test of B - A on both folders' seeds, Holm-adjusted across the {len(shared_keys)} configurations)"
-        + (f", {untested} untested ({ONE_SEED})" if untested else "")
-        + f"; {changed} of {len(shared)} claim verdicts differ"
-    )
-    caption = f"Mean accuracy over k = 1..T, A = {reference.results_folder}, B = {change.results_folder}"
-    return Comparison(
-        Table("compare_accuracy", caption, accuracy),
-        Table("compare_claims", "Claim verdicts of A and B", claims),
-        summary,
-    )
-
-
-def to_markdown(comparison: Comparison) -> str:
-    parts = [f"# Comparison\n\n{comparison.summary}.\n"]
-    for table in (comparison.accuracy, comparison.claims):
-        parts.append(f"## {table.caption}\n\n{table.markdown()}")
-    return "\n".join(parts)
-
-
-def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+def parse_args(argv: Sequence[str] | None) -> CompareOptions:
+    """The command line as :class:`~benchmarks.reporting.comparison.CompareOptions`."""
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks.compare", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -137,18 +36,19 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("change", type=Path, metavar="RESULTS_B", help="the results folder to compare with it")
     parser.add_argument("--profile", help="the profile to compare (default: the largest stored in A)")
     parser.add_argument("--out", type=Path, help="also write the comparison to this Markdown file")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    return CompareOptions(reference=args.reference, change=args.change, profile=args.profile, out=args.out)
 
 
 @cli_entry
 def main(argv: Sequence[str] | None = None) -> int:
-    args = parse_args(argv)
-    reference = read_results(args.reference, args.profile, report_curve_metrics())
-    change = read_results(args.change, reference.profile, report_curve_metrics())
+    options = parse_args(argv)
+    reference = read_results(options.reference, options.profile, report_curve_metrics())
+    change = read_results(options.change, reference.profile, report_curve_metrics())
     text = to_markdown(compare(reference, change))
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text)
+    if options.out is not None:
+        options.out.parent.mkdir(parents=True, exist_ok=True)
+        options.out.write_text(text)
     sys.stdout.write(text)
     return 0
 

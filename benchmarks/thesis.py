@@ -67,8 +67,8 @@ def run_study(
     return 1 if failures else 0
 
 
-@cli_entry
-def main(argv: list[str] | None = None) -> int:
+def parse_args(argv: list[str] | None) -> ThesisOptions:
+    """The command line as :class:`ThesisOptions` (checked: a bad value is one error line)."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks.thesis", description=__doc__.split("\n\n")[0])
     parser.add_argument("--profile", default="quick", help=f"one of {', '.join(PROFILES)}")
     parser.add_argument(
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out is not None:
         print("note: --out is deprecated, use --results (its thesis/ subfolder is the old --out)", file=sys.stderr)
         out = args.out
-    options = ThesisOptions(
+    return ThesisOptions(
         profile=args.profile,
         out=out,
         report_dir=args.report_dir,
@@ -106,6 +106,11 @@ def main(argv: list[str] | None = None) -> int:
         variant=args.variant,
         dry_run=args.dry_run,
     )
+
+
+@cli_entry
+def main(argv: list[str] | None = None) -> int:
+    options = parse_args(argv)
     if options.dry_run:
         return dry_run(options.profile, options.out, options.cells, options.variant, options.workers)
     return run_study(options.profile, options.out, options.report_dir, options.cells, options.workers, options.variant)

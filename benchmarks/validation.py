@@ -74,8 +74,8 @@ def run_and_summarise(options: ValidationOptions) -> int:
     return 0
 
 
-@cli_entry
-def main(argv: list[str] | None = None) -> int:
+def parse_args(argv: list[str] | None) -> ValidationOptions:
+    """The command line as :class:`ValidationOptions` (checked: a bad value is one error line)."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks.validation", description=__doc__.split("\n\n")[0])
     parser.add_argument("--profile", choices=PROFILES, default="quick")
     parser.add_argument("--cases", default=",".join(DEFAULT_CASES), help=f"comma-separated: {', '.join(CASES)}")
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out is not None:
         print("note: --out is deprecated, use --results (its validation/ subfolder is the old --out)", file=sys.stderr)
         out = args.out
-    options = ValidationOptions(
+    return ValidationOptions(
         profile=args.profile,
         cases=tuple(cases),
         seeds=tuple(range(args.seeds)),
@@ -112,6 +112,11 @@ def main(argv: list[str] | None = None) -> int:
         out=out,
         dry_run=args.dry_run,
     )
+
+
+@cli_entry
+def main(argv: list[str] | None = None) -> int:
+    options = parse_args(argv)
     if options.dry_run:
         return dry_run(list(options.cases), options.profile, list(options.seeds), list(options.sides), options.out)
     return run_and_summarise(options)
