@@ -58,7 +58,6 @@ OUTPUTS = ("report.html", "report.md", "figures", "tables")
 PAPER_ORDER = tuple(dict.fromkeys(study.paper for study in STUDIES.values()))
 
 
-
 @dataclass(frozen=True)
 class ReportOptions:
     """What ``python -m benchmarks.report`` asks for (its flags, typed at the door)."""
@@ -546,4 +545,3 @@ def build_report(
     out_dir = Path(out_dir)
     write_outputs(out_dir, files)
     return out_dir / "report.html"
-

@@ -69,7 +69,6 @@ class Contents:
 Block = Heading | Text | Items | Command | TableBlock | FigureBlock | Contents
 
 
-
 def _anchor(text: str) -> str:
     return "".join(char if char.isalnum() else "-" for char in text.lower()).strip("-")
 

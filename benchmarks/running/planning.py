@@ -21,9 +21,7 @@ from aorbench.errors import AorError, ConfigError, DataError, check_output_folde
 from benchmarks.definitions import catalog
 from benchmarks.definitions.profiles import Profile, get_profile
 from benchmarks.definitions.studies import Study
-from benchmarks.running.executors import (
-    check_address,
-)
+from benchmarks.running.executors import check_address
 from benchmarks.running.grid import (
     SEMANTIC_SECTIONS,
     DatasetRef,
@@ -78,7 +76,6 @@ class GridOptions:
     no_report: bool = False
     dry_run: bool = False
     no_gymnasium: bool = False
-
 
 
 DEFAULT_REPORT_DIR = Path("paper_tables")

@@ -242,9 +242,7 @@ def write_tables(runs_root: Path) -> None:
         print(f"wrote {path}", file=sys.stderr)
 
 
-def run_grid(
-    plan: Plan, dataset: BeliefDataset, options: GridOptions, after: Sequence[str] = ()
-) -> list[RunFailure]:
+def run_grid(plan: Plan, dataset: BeliefDataset, options: GridOptions, after: Sequence[str] = ()) -> list[RunFailure]:
     """Run a planned grid: its cost first (the stored estimate of these runs; for a profile of
     :data:`~benchmarks.running.planning.ESTIMATE_UP_FRONT` a short calibration when none covers
     them), then how to resume and the lines ``after`` (what follows the grid), then every run still
