@@ -210,8 +210,8 @@ def write_thesis_and_validation(results_folder: Path) -> None:
 def write_failures(results_folder: Path, dataset_hash: str) -> None:
     """Failure logs as the grid writes them: woBC seed 0 failed; ours seed 0 failed once and has
     succeeded since (its run folder is stored), so it no longer counts."""
-    from benchmarks.replicate import _write_failure
     from benchmarks.running.executors import RunFailure
+    from benchmarks.running.session import _write_failure
 
     for variant in ("woBC", "ours"):
         key = results.RunKey("synth", dataset_hash, "quick", "td3_vtm", variant, "left", 0)

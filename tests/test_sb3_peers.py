@@ -235,7 +235,7 @@ def test_without_stable_baselines_aorbench_imports_and_a_peer_is_a_one_line_erro
     code = (
         "import sys\n"
         "import methods.sb3_peers as peers\n"
-        "from benchmarks import catalog\n"
+        "from benchmarks.definitions import catalog\n"
         "assert 'stable_baselines3' not in sys.modules, 'imported eagerly'\n"
         "sys.modules['stable_baselines3'] = None  # as if the peers extra were not installed\n"
         "catalog.get_entry('sb3')\n"
