@@ -53,7 +53,7 @@ from methods import dql
 
 DEFAULT_OUT = Path("paper_tables")
 BENCH_SUBFOLDER = "bench"
-OUTPUTS = ("report.html", "report.md", "figures", "tables")
+OUTPUTS = ("report.html", "report.md", "figures", "tables", results.REFERENCE_DATA)
 """What a build owns inside the output folder (replaced as a whole; anything else is left)."""
 PAPER_ORDER = tuple(dict.fromkeys(study.paper for study in STUDIES.values()))
 
@@ -288,7 +288,10 @@ def dql_q_table(stored: StoredResults, dataset: BeliefDataset | None) -> Table |
         return None
     rows = []
     for key in keys:
-        policy = results.load_run_policy(stored.runs_root, key)
+        try:
+            policy = results.load_run_policy(stored.runs_root, key)
+        except AorError:  # rebuilt from a report's data: no policy is stored there
+            return None
         beliefs = TrackSet.from_dataset(dataset, key.arm, "test").log_beliefs.exp()
         with torch.no_grad():
             found = dql.q_diagnostics(policy.q, beliefs)
@@ -536,12 +539,15 @@ def build_report(
     results_root: Path, out_dir: Path = DEFAULT_OUT, profile: str | None = None, germs_dir: Path | None = None
 ) -> Path:
     """Build the report from the runs under ``results_root`` (a results folder with a ``runs``
-    subfolder, or the runs folder itself) into ``out_dir``; return the path of ``report.html``."""
+    subfolder, or the runs folder itself, or a report folder holding the
+    :data:`~benchmarks.store.results.REFERENCE_DATA` it was built from) into ``out_dir``, that data
+    beside it; return the path of ``report.html``."""
     stored = results.read_results(Path(results_root), profile, figures.report_curve_metrics())
     blocks, files = build_document(stored, germs_dir)
     title = f"aorbench report: {stored.dataset}, {stored.profile}"
     files["report.md"] = to_markdown(blocks).encode()
     files["report.html"] = to_html(blocks, title).encode()
+    files.update(results.reference_data(stored))  # the per-seed data, so the report rebuilds without the runs
     out_dir = Path(out_dir)
     write_outputs(out_dir, files)
     return out_dir / "report.html"

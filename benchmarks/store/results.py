@@ -44,6 +44,7 @@ the estimate.
 
 from __future__ import annotations
 
+import gzip
 import hashlib
 import io
 import json
@@ -709,6 +710,9 @@ def read_curves(runs_root: Path, keys: Sequence[RunKey], metrics: Sequence[str])
 def read_results(results_root: Path, profile: str | None = None, curve_metrics: Sequence[str] = ()) -> StoredResults:
     """Verify every run folder and load one profile's runs (with the training-curve columns
     ``curve_metrics``); AorError (one line) on bad input."""
+    data = reference_data_folder(results_root)
+    if data is not None and not (Path(results_root) / RUNS_SUBFOLDER).is_dir():
+        return read_reference_data(data, profile)  # a report folder: rebuilt from the data beside it
     runs_root = _runs_root(results_root)
     folders = run_folders(runs_root)
     if not folders:
@@ -753,6 +757,96 @@ def read_results(results_root: Path, profile: str | None = None, curve_metrics: 
         ),
         configs=configs,
         provenance=pd.DataFrame(provenance_rows),
+    )
+
+
+# A report's own data: the per-seed tables it was built from ---------------------------------------
+REFERENCE_DATA = "data"
+"""``REPORT/data/``: what a report was built from, compressed, so that it can be rebuilt (and any
+verdict recomputed) on a machine that never had the run folders: ``runs.csv.gz`` (the
+:func:`load_runs` table of the reported profile), ``curves.csv.gz`` (the training-curve columns the
+report reads, long: key fields, step, metric, value), ``configs.jsonl.gz`` (one line per run: its
+key and stored config) and ``provenance.jsonl.gz`` (one line per run: commit, machine, packages),
+with ``sessions.jsonl`` copied where the results folder has one. The trained policies are not in
+it: a rebuild from it reads TD3 fig. 7 as not run and leaves out DQL's Q diagnostics (both read a
+stored policy); the Gymnasium studies' runs are not in it either."""
+_DATA_FILES = ("runs.csv.gz", "curves.csv.gz", "configs.jsonl.gz", "provenance.jsonl.gz")
+
+
+def _gzip(text: str) -> bytes:
+    return gzip.compress(text.encode(), mtime=0)  # mtime 0: the same data give the same bytes
+
+
+def reference_data(stored: StoredResults) -> dict[str, bytes]:
+    """The files of :data:`REFERENCE_DATA` (relative path -> bytes) for ``stored``."""
+    runs = stored.tables.runs.to_csv(index=False, lineterminator="\n")
+    long = [
+        frame.reset_index().melt(id_vars="step", var_name="metric", value_name="value").dropna(subset=["value"])
+        .assign(method=method, variant=variant, arm=arm, seed=seed)
+        for (method, variant, arm), by_seed in sorted(stored.tables.curves.items())
+        for seed, frame in sorted(by_seed.items())
+    ]
+    columns = ["method", "variant", "arm", "seed", "step", "metric", "value"]
+    curves = pd.concat(long, ignore_index=True).loc[:, columns] if long else pd.DataFrame(columns=columns)
+    curves = curves.sort_values(["method", "variant", "arm", "seed", "metric", "step"], kind="stable")
+    keys = list(stored.configs)
+    configs = "".join(
+        json.dumps({"key": key.as_dict(), "config": stored.configs[key]}, sort_keys=True) + "\n" for key in keys
+    )
+    provenance = "".join(json.dumps(row, sort_keys=True) + "\n" for row in stored.provenance.to_dict("records"))
+    files = {
+        f"{REFERENCE_DATA}/runs.csv.gz": _gzip(runs),
+        f"{REFERENCE_DATA}/curves.csv.gz": _gzip(curves.to_csv(index=False, lineterminator="\n")),
+        f"{REFERENCE_DATA}/configs.jsonl.gz": _gzip(configs),
+        f"{REFERENCE_DATA}/provenance.jsonl.gz": _gzip(provenance),
+    }
+    sessions = stored.results_folder / SESSIONS_FILE
+    if sessions.is_file():
+        files[f"{REFERENCE_DATA}/{SESSIONS_FILE}"] = sessions.read_bytes()
+    return files
+
+
+def reference_data_folder(root: Path) -> Path | None:
+    """``root/data`` (a report folder) or ``root`` itself when it holds a report's data; else None."""
+    for folder in (Path(root) / REFERENCE_DATA, Path(root)):
+        if all((folder / name).is_file() for name in _DATA_FILES):
+            return folder
+    return None
+
+
+def _read_lines(path: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in gzip.decompress(path.read_bytes()).decode().splitlines() if line]
+
+
+def read_reference_data(folder: Path, profile: str | None = None) -> StoredResults:
+    """A report's :data:`REFERENCE_DATA` read back as the :class:`StoredResults` it was built from
+    (no run folders: ``runs_root`` is the data folder, where no policy is stored)."""
+    folder = Path(folder)
+    try:
+        runs = pd.read_csv(folder / "runs.csv.gz", dtype=_DTYPES)
+        curves = pd.read_csv(folder / "curves.csv.gz", dtype=_DTYPES)
+        configs = {RunKey.from_dict(line["key"]): line["config"] for line in _read_lines(folder / "configs.jsonl.gz")}
+        provenance = pd.DataFrame(_read_lines(folder / "provenance.jsonl.gz"))
+        dataset, digest = require_one_dataset(runs, where=str(folder))
+        (stored_profile,) = set(runs["profile"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise AorError(f"the report data under {folder} cannot be read ({error!r}); rebuild it from the runs") from None
+    if profile is not None and profile != stored_profile:
+        raise AorError(f"no runs of profile {profile!r} in the report data under {folder} (stored: {stored_profile})")
+    wide: CurvesByRun = {}
+    for (method, variant, arm, seed), frame in curves.groupby(["method", "variant", "arm", "seed"], sort=True):
+        table = frame.pivot(index="step", columns="metric", values="value").rename_axis(columns=None)
+        wide.setdefault((method, variant, arm), {})[int(seed)] = table
+    return StoredResults(
+        runs_root=folder,
+        results_folder=folder,
+        dataset=dataset,
+        dataset_hash=digest,
+        profile=stored_profile,
+        other_profiles=(),
+        tables=ResultTables(runs, wide),
+        configs=configs,
+        provenance=provenance,
     )
 
 
