@@ -64,3 +64,26 @@ def test_intersection_union_keeps_power_that_holm_would_lose():
     claim = stats.family_decisions([Direction.GREATER] * 3, value, se, df)[2]
     holm_all = (stats.holm(stats.t_p_value(value, se, df)) < 0.05).all(axis=-1) & (value > 0).all(axis=-1)
     assert (claim == 1).mean() > holm_all.mean() + 0.02
+
+
+def test_the_seed_plan_sizes_each_claim_before_any_run():
+    """Planned from the pooled std alone (0.033 for every configuration), at 80% power: a single
+    A > B needs 21 seeds for 0.03 and 9 for 0.05 (the numbers docs/statistics.md quotes); a claim
+    whose 2 comparisons must all hold needs each at power 0.8^(1/2), one shown failed by Holm at
+    0.05 / 2; claims on sigma or on the reward are not sized (their std is not accuracy's)."""
+    from benchmarks.reporting import claims
+
+    wanted = {"td3-fig5-ours", "td3-fig5-continuous", "ppo-fig3-shrink"}
+    chosen = [claim for claim in claims.CLAIMS if claim.id in wanted]
+    plan = claims.seed_plan(chosen).set_index("claim")
+    single = stats.seeds_to_detect(0.03, [0.033, 0.033], [1.0, -1.0])
+    assert single == 21 and plan.loc["td3-fig5-ours", "one comparison (0.03)"] == 21
+    assert plan.loc["td3-fig5-ours", "one comparison (0.05)"] == 9
+    assert plan.loc["td3-fig5-ours", "holds (0.03)"] == 21  # one comparison: no multiplicity
+    both = stats.seeds_to_detect(0.03, [0.033, 0.033], [1.0, -1.0], 0.05, 0.8**0.5)
+    assert plan.loc["td3-fig5-continuous", "holds (0.03)"] == both > 21
+    assert plan.loc["td3-fig5-continuous", "fails (0.03)"] == stats.seeds_to_detect(
+        0.03, [0.033, 0.033], [1.0, -1.0], 0.025, 0.8
+    )
+    assert plan.loc["ppo-fig3-shrink"].drop(["figure", "comparisons"]).isna().all()
+    assert "| td3-fig5-ours | TD3-VTM Fig. 5 | 1 | 21 | 21 | 21 | 9 | 9 | 9 |" in calibration.seed_plan_text()

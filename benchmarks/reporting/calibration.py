@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aorbench.errors import AorError, cli_entry
-from benchmarks.reporting import stats
+from benchmarks.reporting import claims, stats
 from benchmarks.reporting.claims import ACCURACY_SEED_STD, NON_INFERIORITY_MARGIN
 from benchmarks.reporting.stats import Direction
 
@@ -248,13 +248,44 @@ def table(cells: Sequence[Cell], effects: Sequence[float] = EFFECTS) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _plan_cell(value: object) -> str:
+    if isinstance(value, float):
+        return str(int(value)) if math.isfinite(value) else "—"
+    return "—" if value is None else str(value)
+
+
+def seed_plan_text() -> str:
+    """:func:`~benchmarks.reporting.claims.seed_plan` as Markdown, with what it assumes."""
+    plan = claims.seed_plan()
+    columns = list(plan.columns)
+    lines = ["| " + " | ".join(columns) + " |", "|" + "|".join("---" for _ in columns) + "|"]
+    for row in plan.itertuples(index=False):
+        cells = [_plan_cell(value) for value in row]
+        lines.append("| " + " | ".join(cells) + " |")
+    return (
+        f"Seeds per configuration for 80% power, every configuration with the pooled seed-to-seed std "
+        f"{claims.ACCURACY_SEED_STD:g} of mean accuracy (conservative against the 20-repeat random baseline, "
+        "whose std is near 0), Welch's test at 0.05. holds: every comparison must hold (intersection-union), "
+        "each at power 0.8^(1/m); fails: Holm over the m comparisons (0.05/m); one comparison: the hardest "
+        "alone. —: not an accuracy claim.\n\n" + "\n".join(lines) + "\n"
+    )
+
+
 @cli_entry
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks.reporting.calibration", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--draws", type=int, default=DRAWS, help=f"simulated experiments per cell (default {DRAWS})")
+    parser.add_argument(
+        "--seed-plan",
+        action="store_true",
+        help="instead: the seeds per configuration each paper claim needs for the declared effects (before any run)",
+    )
     args = parser.parse_args(argv)
+    if args.seed_plan:
+        sys.stdout.write(seed_plan_text())
+        return 0
     if args.draws < 100:
         raise AorError(f"--draws must be at least 100 (got {args.draws}): fewer cannot estimate a 5% rate")
     cells = calibrate(args.draws)

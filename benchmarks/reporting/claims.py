@@ -762,6 +762,48 @@ def _design_power(
     return mde, tuple((effect, stats.seeds_to_detect(effect, stds, list(weights), stats.ALPHA)) for effect in effects)
 
 
+def _hardest(comparisons: Sequence[Comparison], effect: float, std: float, alpha: float, power: float) -> int | None:
+    """The most seeds any of ``comparisons`` needs (None if one needs more than stats.MAX_SEEDS)."""
+    needed = [
+        stats.seeds_to_detect(effect, [std] * len(c.terms), [w for _, w in c.terms], alpha, power) for c in comparisons
+    ]
+    return None if any(n is None for n in needed) else max(needed)
+
+
+def seed_plan(
+    claims: Sequence[Claim] = CLAIMS,
+    std: float = ACCURACY_SEED_STD,
+    effects: Sequence[float] = DECLARED_EFFECTS,
+    target: float = stats.POWER,
+) -> pd.DataFrame:
+    """The seeds per configuration each claim needs, planned before any run: every configuration
+    has the pooled seed-to-seed std ``std`` and every comparison the declared effect (its distance
+    from the boundary, as :func:`_design_power` reads it), Welch's test at 0.05 (:func:`stats.seeds_to_detect`).
+
+    - ``holds``: the intersection-union rule tests each of the m comparisons at 0.05, and the claim
+      holds only if all do; with each at power ``target ** (1 / m)`` the claim's power is at least
+      about ``target`` (the comparisons share configurations, so they rarely fail apart);
+    - ``fails``: Holm over the m comparisons; to show one comparison reversed by the effect, it is
+      tested at 0.05 / m in the worst case;
+    - ``one comparison``: the hardest comparison alone at ``target`` (what a single figure asks).
+
+    Claims on another statistic than accuracy (PPO-DE fig. 3's sigma, E-TRPO fig. 2's reward) and
+    equivalence comparisons (TOST's power is not this test's) read None."""
+    rows = []
+    for claim in claims:
+        tested = [c for c in claim.comparisons if c.direction is not Direction.EQUIVALENT]
+        row: dict[str, object] = {"claim": claim.id, "figure": claim.figure, "comparisons": len(tested)}
+        accuracy = claim.statistics == ACCURACY_STATISTICS and bool(tested)
+        m = len(tested)
+        for effect in effects:
+            designs = {"one comparison": (stats.ALPHA, target), "holds": (stats.ALPHA, target ** (1 / max(m, 1)))}
+            designs["fails"] = (stats.ALPHA / max(m, 1), target)
+            for name, (alpha, power) in designs.items():
+                row[f"{name} ({effect:g})"] = _hardest(tested, effect, std, alpha, power) if accuracy else None
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def _pooled_std(results: Sequence[ComparisonResult]) -> float:
     """Pooled std over the distinct configurations of ``results`` (each counted once)."""
     seen: dict[str, tuple[int, float]] = {}
