@@ -504,7 +504,7 @@ def _of(item: dict) -> str:
     """The text "of N", and how many of the N could not be picked: a planner whose runs logged no validation
     curve is compared (it counts in the Bonferroni level) but never picked, so a pick among the
     others is not "the best of N"."""
-    unpickable = item.get("unpickable", 0)
+    unpickable = item["unpickable"]
     if not unpickable:
         return f"of {item['candidates']}"
     return f"of {item['candidates']}; {unpickable} without a validation curve, never picked"

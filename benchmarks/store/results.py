@@ -470,7 +470,7 @@ def load_curves(root: Path) -> pd.DataFrame:
         wide = pd.read_csv(run_folder(root, key) / CURVES_FILE)
         if wide.empty or len(wide.columns) < 2:
             continue
-        long = wide.melt(id_vars="step", var_name="metric", value_name="value").dropna(subset=["value"])
+        long = _long_curve(wide)
         for name, value in key.as_dict().items():
             long[name] = value
         frames.append(long)
@@ -479,6 +479,12 @@ def load_curves(root: Path) -> pd.DataFrame:
         return pd.DataFrame({column: pd.Series(dtype=_DTYPES.get(column, "float64")) for column in columns})
     table = pd.concat(frames, ignore_index=True).loc[:, columns]
     return table.sort_values([*KEY_FIELDS, "metric", "step"], kind="stable").reset_index(drop=True)
+
+
+def _long_curve(wide: pd.DataFrame) -> pd.DataFrame:
+    """One run's wide curve (a ``step`` column, one column per metric) as long rows (step, metric,
+    value), the unlogged (NaN) values dropped: the form of :func:`load_curves` and a report's data."""
+    return wide.melt(id_vars="step", var_name="metric", value_name="value").dropna(subset=["value"])
 
 
 def require_one_dataset(runs: pd.DataFrame, where: str = "the results") -> tuple[str, str]:
@@ -781,8 +787,7 @@ def reference_data(stored: StoredResults) -> dict[str, bytes]:
     """The files of :data:`REFERENCE_DATA` (relative path -> bytes) for ``stored``."""
     runs = stored.tables.runs.to_csv(index=False, lineterminator="\n")
     long = [
-        frame.reset_index().melt(id_vars="step", var_name="metric", value_name="value").dropna(subset=["value"])
-        .assign(method=method, variant=variant, arm=arm, seed=seed)
+        _long_curve(frame.reset_index()).assign(method=method, variant=variant, arm=arm, seed=seed)
         for (method, variant, arm), by_seed in sorted(stored.tables.curves.items())
         for seed, frame in sorted(by_seed.items())
     ]
@@ -833,10 +838,6 @@ def read_reference_data(folder: Path, profile: str | None = None) -> StoredResul
         raise AorError(f"the report data under {folder} cannot be read ({error!r}); rebuild it from the runs") from None
     if profile is not None and profile != stored_profile:
         raise AorError(f"no runs of profile {profile!r} in the report data under {folder} (stored: {stored_profile})")
-    wide: CurvesByRun = {}
-    for (method, variant, arm, seed), frame in curves.groupby(["method", "variant", "arm", "seed"], sort=True):
-        table = frame.pivot(index="step", columns="metric", values="value").rename_axis(columns=None)
-        wide.setdefault((method, variant, arm), {})[int(seed)] = table
     return StoredResults(
         runs_root=folder,
         results_folder=folder,
@@ -844,7 +845,7 @@ def read_reference_data(folder: Path, profile: str | None = None) -> StoredResul
         dataset_hash=digest,
         profile=stored_profile,
         other_profiles=(),
-        tables=ResultTables(runs, wide),
+        tables=ResultTables.from_long(runs, curves),
         configs=configs,
         provenance=provenance,
     )
