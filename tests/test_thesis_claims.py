@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 
@@ -11,8 +10,9 @@ import pytest
 
 from benchmarks.definitions.gymnasium.thesis_definition import NOT_RUNNABLE, all_cells
 from benchmarks.reporting import summary, tables
+from benchmarks.reporting.claims import judge_samples
 from benchmarks.reporting.gymnasium import thesis_claims, thesis_report
-from benchmarks.reporting.stats import Verdict
+from benchmarks.reporting.stats import Direction, Verdict
 
 EPISODES = 40
 SCALES = {"continuous": -108.0, "N5": -152.0, "N7": -140.0, "N11": -126.0}
@@ -185,16 +185,19 @@ def test_c5_converged_and_c6_are_equivalence_within_a_tenth_of_the_return_scale(
     assert _by_id(thesis_claims.evaluate(_flat_runs(ppo), scales=SCALES))["C6"].verdict is Verdict.FAILS
 
 
-def test_judge_equivalence_is_tost_on_the_90_percent_interval():
-    comparison = thesis_claims.Comparison("a ~ b", (), thesis_claims.Reading.EQUIVALENT)  # type: ignore[arg-type]
-    comparison = dataclasses.replace(comparison, terms=((None, 1.0), (None, -1.0)))
+def test_an_equivalence_pair_is_tost_on_the_90_percent_interval():
+    # The thesis's equivalence pairs go through the papers' per-comparison judge (claims.judge_samples).
+    def judge(a, b, margin):
+        cells = all_cells()[:2]
+        terms = ((thesis_claims.cell_group(cells[0]), 1.0), (thesis_claims.cell_group(cells[1]), -1.0))
+        comparison = thesis_claims.Comparison("a ~ b", terms, Direction.EQUIVALENT, margin=margin)
+        return judge_samples(comparison, "x", True, [a, b])
+
     a, b = np.array([1.0, 2.0, 3.0]), np.array([0.0, 1.0, 2.0])
     # Difference 1, se sqrt(1/3 + 1/3), df 4: the 90% interval 1 -+ 2.132 x 0.8165 = [-0.741, 2.741].
-    inside = thesis_claims.judge_equivalence(comparison, "x", True, [a, b], 2.75)
-    spanning = thesis_claims.judge_equivalence(comparison, "x", True, [a, b], 2.7)
+    inside, spanning = judge(a, b, 2.75), judge(a, b, 2.7)
     assert inside.verdict is Verdict.HOLDS and spanning.verdict is Verdict.INCONCLUSIVE
-    outside = thesis_claims.judge_equivalence(comparison, "x", True, [a + 10, b], 2.0)
-    assert outside.verdict is Verdict.FAILS
+    assert judge(a + 10, b, 2.0).verdict is Verdict.FAILS
     assert inside.p_value < 0.05 < spanning.p_value
 
 

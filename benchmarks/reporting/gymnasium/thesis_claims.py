@@ -32,7 +32,6 @@ reaching). The budget column reads each run against the budget the thesis's tabl
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -64,6 +63,7 @@ from benchmarks.reporting.claims import (
     Statistic,
     evaluate_claims,
     greater,
+    judge_samples,
     not_judged,
     one_group,
 )
@@ -98,13 +98,6 @@ THESIS_N_SPREAD = max(THESIS_NUMBERS[("6.3", "feature", b)] for b in BINS) - min
 code's -3..3 action values (random return about -1,180) a tenth of the return scale is about 118."""
 SCALES_FILE = "scales.json"
 """The runs folder's return scales: action set (``continuous``, ``N5`` ...) -> the random policy's return."""
-
-
-class Reading(enum.StrEnum):
-    """What a thesis-only comparison tests (beside :class:`~benchmarks.reporting.stats.Direction`)."""
-
-    EQUIVALENT = "equivalent"
-    """|effect| < margin, by TOST."""
 
 
 def cell_group(cell: Cell) -> Group:
@@ -577,33 +570,6 @@ def trend_terms(kind: str, present: set[str], scales: Scales) -> tuple[list[tupl
     return terms, len(used), len(rows)
 
 
-def judge_equivalence(
-    comparison: Comparison, statistic: str, primary: bool, samples: Sequence[np.ndarray], margin: float
-) -> ComparisonResult:
-    """A - B equivalent within +-``margin`` by TOST: holds if the 90% Welch t-interval lies inside
-    (-margin, margin), fails if it lies wholly outside, inconclusive otherwise (fewer than two seeds:
-    inconclusive). p is TOST's: the larger of the two one-sided p's. Pure: arrays in, result out."""
-    weights = [w for _, w in comparison.terms]
-    estimate = contrast(samples, weights)
-    code = int(stats.equivalence_decisions(estimate.value, estimate.se, estimate.df, margin))
-    p = float(stats.decision_p_values(Direction.EQUIVALENT, estimate.value, estimate.se, estimate.df, margin)[0])
-    return ComparisonResult(
-        comparison=comparison,
-        statistic=statistic,
-        primary=primary,
-        horizon=None,
-        seeds=tuple(len(v) for v in samples),
-        means=tuple(float(np.mean(v)) for v in samples),
-        estimate=estimate,
-        verdict={1: Verdict.HOLDS, -1: Verdict.FAILS, 0: Verdict.INCONCLUSIVE}[code],
-        missing=(),
-        stds=tuple(float(np.std(v, ddof=1)) if len(v) > 1 else math.nan for v in samples),
-        p_value=p,
-        adjusted_p=p,
-        family=1,
-    )
-
-
 def judge_one_sided(
     comparisons: Sequence[Comparison], statistic: str, primary: bool, samples: Sequence[Sequence[np.ndarray]]
 ) -> list[ComparisonResult]:
@@ -694,14 +660,14 @@ def evaluate_equivalence(
         Comparison(
             f"|{a.name} - {b.name}| < {margin_of[(a, b)]:.2f}" if scales else f"|{a.name} - {b.name}| < margin",
             ((cell_group(a), 1.0), (cell_group(b), -1.0)),
-            Reading.EQUIVALENT,  # type: ignore[arg-type]
+            Direction.EQUIVALENT,
             margin=margin_of.get((a, b), math.nan),
         )
         for a, b in spec.pairs
     )
     claim = Claim(spec.id, spec.figure, spec.statement, comparisons, statistics=spec.statistics, deciding=1)
     results = []
-    for comparison, pair in zip(comparisons, spec.pairs, strict=True):
+    for comparison in comparisons:
         for index, statistic in enumerate(spec.statistics):
             primary = index == 0
             why = () if scales else (f"no return scale stored ({SCALES_FILE} of the runs folder)",)
@@ -710,9 +676,10 @@ def evaluate_equivalence(
                 samples, reason = _samples(tables, comparison, statistic)
                 skipped = _not_judged(comparison, statistic, primary, tables, failures, (reason,)) if reason else None
                 if skipped is None:
-                    results.append(
-                        judge_equivalence(comparison, statistic.describe(), primary, samples, margin_of[pair])
-                    )
+                    # TOST per pair (claims.judge_samples); every pair must hold, an intersection-union
+                    # test, so each p stands unadjusted.
+                    result = judge_samples(comparison, statistic.describe(), primary, samples)
+                    results.append(dataclasses.replace(result, adjusted_p=result.p_value, family=1))
                     continue
             results.append(skipped)
     verdict = combine([r.verdict for r in results if r.primary])
