@@ -15,10 +15,14 @@ from benchmarks.definitions.profiles import get_profile
 from benchmarks.running.executors import execute_run
 from benchmarks.running.grid import DatasetRef, resolve_run
 
-#: Runs of a few seconds: TD3-VTM logs every 50 transitions, PPO-DE every iteration.
+#: Runs of a few seconds: TD3-VTM logs every 50 transitions, PPO-DE every iteration, E-TRPO every
+#: pass, DQL every 50 iterations. The paper reference merges runs with and without a validation
+#: curve as one run, so every why-planner is checked.
 SMALL = {
     "td3_vtm": ({"total_steps": 150, "learning_starts": 64, "log_every": 50, "hidden_sizes": [16]}, 50, [50, 100, 150]),
     "ppo_de": ({"iterations": 3, "num_trajectories": 16, "hidden_size": 32, "minibatch_size": 64}, 2, [2]),
+    "etrpo": ({"passes": 3, "sequences_per_pass": 8}, 1, [1, 2, 3]),
+    "dql": ({"iterations": 150, "log_every": 50, "learning_starts": 64, "num_envs": 16, "batch_size": 32}, 100, [100]),
 }
 
 
