@@ -206,7 +206,8 @@ def test_best_planner_per_setting_and_overall_by_hand():
     common = by_setting["common protocol"]
     assert common["best learned"] == "TD3-VTM" and common["accuracy"] == pytest.approx(0.6)
     assert common["validation"] == pytest.approx(0.7) and common["candidates"] == 4
-    assert common["confidence"] == pytest.approx(1 - 0.05 / 4)  # Bonferroni over the 4 planners compared
+    # Bonferroni over the 3 planners with a validation curve (DQL has none here: never picked).
+    assert common["confidence"] == pytest.approx(1 - 0.05 / 3)
     # The gap closed runs to the better label-free ceiling (the even sweep, 0.85), not the oracle (0.9).
     assert common["ceiling_label"] == "Even sweep (label-free ceiling)" and common["ceiling"] == pytest.approx(0.85)
     assert common["difference"] == pytest.approx(-0.1) and common["gap_closed"] == pytest.approx(-0.1 / 0.15)
@@ -226,14 +227,14 @@ def test_best_planner_per_setting_and_overall_by_hand():
     (best,) = overall
     assert (best["best learned"], best["setting"]) == ("TD3-VTM", "first frame of each track")
     assert best["candidates"] == 8  # 4 planners x 2 settings with runs of their own
-    assert best["confidence"] == pytest.approx(1 - 0.05 / 8)
+    assert best["confidence"] == pytest.approx(1 - 0.05 / 7)  # less common DQL, which has no curve
     assert best["verdict"] == "beats random"
     # Random full moves were run under the common protocol only: first-frame's pick has no rival there.
     assert best["full_move_verdict"] == "not run" and math.isnan(best["full_move_difference"])
     assert common["full_move"] == pytest.approx(0.66) and common["full_move_difference"] == pytest.approx(-0.06)
     # Welch: standard error sqrt(2 * 0.0004 / 3) = 0.016330 with 4 degrees of freedom, at the
-    # Bonferroni level for 4: t_{1 - 0.05 / 8, 4} = 4.314656.
-    assert common["full_move_ci_high"] == pytest.approx(-0.06 + 4.314656 * 0.016330, abs=1e-5)
+    # Bonferroni level for 3: t_{1 - 0.05 / 6, 4} = 3.960786.
+    assert common["full_move_ci_high"] == pytest.approx(-0.06 + 3.960786 * 0.016330, abs=1e-5)
     assert common["full_move_verdict"] == "inconclusive"
 
 
@@ -250,13 +251,14 @@ def test_the_pick_is_made_on_validation_not_on_test():
 
 def test_a_planner_without_a_validation_curve_is_counted_and_named_not_picked():
     """Under the common protocol DQL has test runs but no validation curve: the pick is made among
-    the other three, the Bonferroni level still counts all four, and the table and the sentence
+    the other three, the Bonferroni level counts those three (DQL could never be picked), and the table and the sentence
     say that one of the four could not be picked (so the pick does not read as "best of 4")."""
     table, per_setting = why.best_per_setting(hand_tables())
     common = next(item for item in per_setting if item["setting"] == "common protocol")
     first = next(item for item in per_setting if item["setting"] == "first frame of each track")
     assert (common["candidates"], common["unpickable"]) == (4, 1)
-    assert common["confidence"] == pytest.approx(1 - 0.05 / 4)
+    assert common["confidence"] == pytest.approx(1 - 0.05 / 3)
+    assert first["confidence"] == pytest.approx(1 - 0.05 / 4)
     assert first["unpickable"] == 0  # every first-frame planner logged a validation curve
     column = "best learned planner (picked on validation)"
     labels = dict(zip(table.display["setting"], table.display[column], strict=True))
@@ -302,14 +304,15 @@ def test_no_why_section_without_its_runs():
 def test_best_planner_against_random_uses_the_welch_interval_of_the_verdicts():
     """TD3-VTM 0.58, 0.6, 0.62 against random's 0.7 on 3 seeds: difference -0.1, standard error
     0.02 / sqrt(3) = 0.011547 with 2 degrees of freedom (random has no spread), at the Bonferroni
-    level for the 4 planners compared: t_{1 - 0.05 / 8, 2} = (2p - 1) / sqrt(2p(1 - p)) = 8.860200
-    (p = 0.99375), so the interval is -0.1 -+ 0.102309: inconclusive after the adjustment."""
+    level for the 3 planners the pick could choose (DQL has no validation curve):
+    t_{1 - 0.05 / 6, 2} = (2p - 1) / sqrt(2p(1 - p)) = 7.648804 (p = 0.991667), so the interval is
+    -0.1 -+ 0.088321: it trails random even after the adjustment."""
     tables = hand_tables()
     _, per_setting = why.best_per_setting(tables)
     common = next(item for item in per_setting if item["setting"] == "common protocol")
-    assert common["ci_low"] == pytest.approx(-0.202309, abs=1e-5)
-    assert common["ci_high"] == pytest.approx(0.002309, abs=1e-5)
-    assert common["verdict"] == "inconclusive"
+    assert common["ci_low"] == pytest.approx(-0.188321, abs=1e-5)
+    assert common["ci_high"] == pytest.approx(-0.011679, abs=1e-5)
+    assert common["verdict"] == "trails random"
     one_seed = _runs(
         {("td3_vtm", "ours"): [0.9], ("random", "default"): [0.7, 0.7]}, validation={("td3_vtm", "ours"): [0.5]}
     )

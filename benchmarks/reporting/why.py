@@ -14,7 +14,8 @@ and builds, for the report:
   validation curve, ``eval.validate_every`` > 0; never the test split), and its test difference at
   k = T to random (the papers' yardstick), to the best blind policy (the member of the blind family
   best on validation under the same setting) and to random full moves, each a Welch t-interval at the
-  Bonferroni level 1 - 0.05 / n for the n planners the pick was made from; and the share of the gap
+  Bonferroni level 1 - 0.05 / n for the n planners the pick could choose from (those with a
+  validation curve: a planner without one can never be picked, so it adds no multiplicity); and the share of the gap
   from random to the better label-free ceiling (every frame fused, or an even sweep of T + 1 views)
   it closes. The oracle reads the label: shown, never the ceiling of a share. The best over every
   setting is picked the same way, at the level 1 - 0.05 / N for its N configurations;
@@ -213,19 +214,21 @@ def pick_on_validation(rows: Sequence[dict]) -> dict | None:
 
 def setting_pick(rows: Sequence[dict]) -> dict | None:
     """Per setting: the planner picked on validation out of the ``len(rows)`` compared, and its
-    TEST difference to random (``random``) at the Bonferroni level for that many planners."""
+    TEST difference to random (``random``) at the Bonferroni level for the planners it could pick
+    (those with a validation curve). A planner without one is never picked whatever its runs
+    score, so the selection, and hence the multiplicity, ranges over the others only."""
     best = pick_on_validation(rows)
     if best is None:
         return None
-    confidence = bonferroni(len(rows))
-    verdict = judge(best["values"], best["random"], confidence)
     unpickable = sum(1 for row in rows if not row["validation"].size)
+    confidence = bonferroni(len(rows) - unpickable)
+    verdict = judge(best["values"], best["random"], confidence)
     return {"best": best, "candidates": len(rows), "unpickable": unpickable, "confidence": confidence, **verdict}
 
 
 def overall_pick(rows: Sequence[dict]) -> dict | None:
     """Over every distinct run of every setting: the pick on validation, judged on the test split at
-    the Bonferroni level for the number of configurations it was picked from."""
+    the Bonferroni level for the number of configurations it could pick (:func:`setting_pick`)."""
     return setting_pick(rows)
 
 
@@ -404,7 +407,8 @@ def best_per_setting(tables: ResultTables) -> tuple[Table, list[dict]]:
         "against uniform-random "
         "moves (the papers' yardstick), the best blind policy (the member of the blind family best on validation, "
         "under the same setting) and random full moves: difference of means over seeds with a Welch t-interval at the "
-        "Bonferroni level 1 − 0.05 / n for the n planners compared. The gap closed is (best − random) / (ceiling − "
+        "Bonferroni level 1 − 0.05 / n for the n planners the pick could choose from (those with a validation "
+        "curve). The gap closed is (best − random) / (ceiling − "
         "random), the ceiling being the better label-free one (fusing every frame of the track, or an even sweep of "
         "T + 1 views); the oracle reads the label (shown, not used)",
         pd.DataFrame(display),
@@ -430,7 +434,7 @@ def best_overall(tables: ResultTables) -> tuple[Table, list[dict]]:
         "The learned planner with the highest mean validation accuracy at k = T over every setting of the protocol, "
         "state and budget studies, and its test accuracy against random, the best blind policy and random full moves. "
         "The pick never reads the test split; its intervals are at the Bonferroni level 1 − 0.05 / N for the N "
-        "configurations it was picked from. Gap closed: to the better label-free ceiling",
+        "configurations it could pick (those with a validation curve). Gap closed: to the better label-free ceiling",
         pd.DataFrame(display),
         pd.DataFrame(data),
     )
@@ -502,7 +506,7 @@ def _mean_gap(rows: list[dict], setting: Setting) -> float:
 
 def _of(item: dict) -> str:
     """The text "of N", and how many of the N could not be picked: a planner whose runs logged no validation
-    curve is compared (it counts in the Bonferroni level) but never picked, so a pick among the
+    curve is shown but never picked (nor counted in the Bonferroni level), so a pick among the
     others is not "the best of N"."""
     unpickable = item["unpickable"]
     if not unpickable:
