@@ -39,7 +39,9 @@ and budget, one run, so a yardstick, not a verdict). Each run also keeps its tra
 learning curve) and its wall time.
 
 Results: ``--results R`` stores the runs in ``R/validation``; ``--out`` (that folder itself) is
-deprecated. ``--dry-run`` lists the runs to do and their estimated core-hours.
+deprecated. ``--workers`` trains that many runs at once, each in its own single-threaded process
+(default: smoke 1, else one per core; a run's numbers do not depend on it). ``--dry-run`` lists the
+runs to do and their estimated core-hours.
 
 The cases are defined in :mod:`benchmarks.definitions.gymnasium.validation_definition`, trained by
 :mod:`benchmarks.running.gymnasium.validation_runner` and judged by
@@ -61,14 +63,23 @@ from benchmarks.definitions.gymnasium.validation_definition import (
     PROFILES,
 )
 from benchmarks.reporting.gymnasium.validation_summary import write_summary
-from benchmarks.running.gymnasium.validation_runner import ValidationOptions, dry_run, run_cases, scales
+from benchmarks.running.gymnasium.validation_runner import (
+    ValidationOptions,
+    default_workers,
+    dry_run,
+    run_cases,
+    scales,
+)
 
 
 def run_and_summarise(options: ValidationOptions) -> int:
     """Train what is left of the options' cases, then summarise every run stored for the profile
     (``summary-PROFILE.json`` and ``.md`` beside the runs) and print the table."""
     out, profile = options.out, options.profile
-    rows = run_cases(list(options.cases), profile, list(options.seeds), list(options.sides), out, options.eval_episodes)
+    workers = default_workers(profile, options.workers)
+    rows = run_cases(
+        list(options.cases), profile, list(options.seeds), list(options.sides), out, options.eval_episodes, workers
+    )
     table = write_summary(out, profile, rows, scales(out, list(dict.fromkeys(r["case"] for r in rows))))
     print(table)
     return 0
@@ -86,12 +97,15 @@ def parse_args(argv: list[str] | None) -> ValidationOptions:
         "--results", type=Path, default=Path("results"), help="results folder: runs in RESULTS/validation"
     )
     parser.add_argument("--out", type=Path, help="deprecated: the validation folder itself (RESULTS/validation)")
+    parser.add_argument("--workers", type=int, help="runs trained at once (default: smoke 1, else one per core)")
     parser.add_argument("--dry-run", action="store_true", help="list the runs to do and their estimated cost")
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error("--seeds must be >= 1")
     if args.eval_episodes < 1:
         parser.error("--eval-episodes must be >= 1")
+    if args.workers is not None and args.workers < 1:
+        raise AorError(f"--workers must be >= 1, got {args.workers}")
     sides = args.sides.split(",")
     if not set(sides) <= {"ours", "sb3"}:
         parser.error("--sides takes ours and/or sb3")
@@ -110,6 +124,7 @@ def parse_args(argv: list[str] | None) -> ValidationOptions:
         sides=tuple(sides),
         eval_episodes=args.eval_episodes,
         out=out,
+        workers=args.workers,
         dry_run=args.dry_run,
     )
 
@@ -118,7 +133,9 @@ def parse_args(argv: list[str] | None) -> ValidationOptions:
 def main(argv: list[str] | None = None) -> int:
     options = parse_args(argv)
     if options.dry_run:
-        return dry_run(list(options.cases), options.profile, list(options.seeds), list(options.sides), options.out)
+        return dry_run(
+            list(options.cases), options.profile, list(options.seeds), list(options.sides), options.out, options.workers
+        )
     return run_and_summarise(options)
 
 

@@ -240,3 +240,36 @@ def test_parallel_workers_store_the_same_runs_as_one(tmp_path):
     assert set(one) == set(two) == set(cells.split(","))
     for name in one:
         assert one[name][0]["episode_returns"] == two[name][0]["episode_returns"]
+
+
+def test_validation_workers_store_the_same_runs_as_one(tmp_path):
+    argv = ["--profile", "smoke", "--cases", "pendulum-td3", "--seeds", "1", "--eval-episodes", "3"]
+    for workers in ("1", "2"):
+        assert validation.main([*argv, "--workers", workers, "--results", str(tmp_path / workers)]) == 0
+    for side in ("ours", "sb3"):
+        one, two = (json.loads((tmp_path / w / "validation" / f"pendulum-td3-{side}-smoke-seed0.json").read_text())
+                    for w in ("1", "2"))  # fmt: skip
+        assert one["curve_returns"] == two["curve_returns"] and one["final_return"] == two["final_return"]
+
+
+def test_a_failed_validation_run_stops_nothing_else_and_is_one_error_line(tmp_path, monkeypatch, capsys):
+    real = validation_runner.run_one
+
+    def sb3_breaks(case, side, *args):
+        if side == "sb3":
+            raise RuntimeError("the replay buffer is full\nsecond line")
+        return real(case, side, *args)
+
+    monkeypatch.setattr(validation_runner, "run_one", sb3_breaks)
+    argv = ["--profile", "smoke", "--cases", "pendulum-td3", "--seeds", "2", "--eval-episodes", "3", "--workers", "1"]
+    assert validation.main([*argv, "--results", str(tmp_path)]) == 2
+    stored = sorted(path.name for path in (tmp_path / "validation").glob("*-seed*.json"))
+    assert stored == ["pendulum-td3-ours-smoke-seed0.json", "pendulum-td3-ours-smoke-seed1.json"]
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
+    assert errors == [
+        "error: 2 validation run(s) failed (pendulum-td3 sb3 seed 0; pendulum-td3 sb3 seed 1): "
+        "rerun the same command to retry"
+    ]
+    monkeypatch.setattr(validation_runner, "run_one", real)  # the same command again retries only those
+    assert validation.main([*argv, "--results", str(tmp_path)]) == 0
+    assert len(list((tmp_path / "validation").glob("*-seed*.json"))) == 4

@@ -24,7 +24,7 @@ from aorbench.errors import AorError
 from benchmarks.definitions.gymnasium import validation_definition
 from benchmarks.definitions.gymnasium.thesis_definition import PROFILES as THESIS_PROFILES
 from benchmarks.definitions.gymnasium.thesis_definition import Cell, all_cells, budget
-from benchmarks.running.gymnasium.validation_runner import ValidationOptions
+from benchmarks.running.gymnasium.validation_runner import ValidationOptions, default_workers
 
 THESIS_STUDY = "thesis-reacher"
 VALIDATION_STUDY = "validation"
@@ -73,15 +73,17 @@ class GymPlan:
         return list(dict.fromkeys(run.study for run in self.runs))
 
     def lines(self) -> list[str]:
-        """Per study: runs done and to do, and the estimated seconds of those to do."""
-        out = []
+        """Per study: runs done and to do, and the estimated seconds of those to do (both studies
+        train one run per core at once, smoke one: :func:`default_workers`)."""
+        out, workers = [], default_workers(self.profile)
         for study in self.studies():
             runs = [run for run in self.runs if run.study == study]
             pending = [run for run in runs if not run.done]
             known = [run.seconds for run in pending if run.seconds is not None]
             untimed = len(pending) - len(known)
-            cost = f"est. {sum(known):.0f} s" + (f" + {untimed} run(s) never timed here" if untimed else "")
-            out.append(f"{study}: {len(runs) - len(pending)} done, {len(pending)} to do ({cost}; one after another)")
+            cost = f"est. {sum(known):.0f} s of runs" + (f" + {untimed} run(s) never timed here" if untimed else "")
+            at_once = f"about {sum(known) / workers:.0f} s on {workers} worker(s)"
+            out.append(f"{study}: {len(runs) - len(pending)} done, {len(pending)} to do ({cost}; {at_once})")
         return out
 
     @property

@@ -9,7 +9,11 @@ margin's scale (:func:`scales`), and the cost of what is left (:func:`dry_run`).
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
 import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -336,7 +340,15 @@ def estimate_seconds(case: Case, side: str, profile: str, out: Path) -> float | 
     return float(np.mean(rates)) * case.budgets[profile] if rates else None
 
 
-def dry_run(cases: list[str], profile: str, seeds: list[int], sides: list[str], out: Path) -> int:
+def default_workers(profile: str, workers: int | None = None) -> int:
+    """``workers``, or by default one per core (smoke: 1), like the thesis study."""
+    return max(1, workers or (1 if profile == "smoke" else os.cpu_count() or 1))
+
+
+def dry_run(
+    cases: list[str], profile: str, seeds: list[int], sides: list[str], out: Path, workers: int | None = None
+) -> int:
+    """List the runs left to do and their estimated core-hours; train nothing."""
     total, untimed = 0.0, 0
     for name in cases:
         for side in sides:
@@ -349,8 +361,29 @@ def dry_run(cases: list[str], profile: str, seeds: list[int], sides: list[str], 
             else:
                 total += seconds * len(todo)
     extra = f" + {untimed} run(s) never timed here" if untimed else ""
-    print(f"total: est. {total / 3600:.2f} core-hours{extra} (one run after another)")
+    cores = default_workers(profile, workers)
+    print(f"total: est. {total / 3600:.2f} core-hours{extra}; about {total / 3600 / cores:.2f} h on {cores} worker(s)")
     return 0
+
+
+def _warm_torch() -> None:
+    """Torch imports the optimisers' machinery on the first Adam (seconds): done once per process,
+    before any run, so that it is not inside a run's wall time."""
+    torch.optim.Adam([torch.nn.Parameter(torch.zeros(1))])
+
+
+def _run_and_store(name: str, side: str, profile: str, seed: int, eval_episodes: int, path: Path) -> dict[str, Any]:
+    """One run, written atomically to ``path``; its row, or for a run that raised, a failure record
+    (case, side, seed, one-line error, traceback): one run's failure never stops the others."""
+    try:
+        row = run_one(CASES[name], side, profile, seed, eval_episodes)
+    except Exception as error:
+        message = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}".rstrip(": ")
+        return {"case": name, "side": side, "seed": seed, "error": message, "traceback": traceback.format_exc()}
+    staging = path.with_suffix(".tmp")
+    staging.write_text(json.dumps(row))
+    staging.replace(path)
+    return row
 
 
 def run_cases(
@@ -360,38 +393,58 @@ def run_cases(
     sides: list[str],
     out: Path,
     eval_episodes: int = DEFAULT_EVAL_EPISODES,
+    workers: int = 1,
 ) -> list[dict[str, Any]]:
-    """Train every (case, seed, side) not stored in ``out`` yet, one after another, each stored as it
-    finishes; return the rows of every run stored for ``profile`` (this invocation's and the others':
-    the summary covers them all)."""
+    """Train every (case, seed, side) not stored in ``out`` yet with ``workers`` processes, each run
+    stored as it finishes; return the rows of every run stored for ``profile`` (this invocation's
+    and the others': the summary covers them all). Every run is seeded and single-threaded, so its
+    numbers do not depend on ``workers``. A run that raises is reported and the others go on; the
+    call then raises :class:`AorError` naming them (rerun the same command to retry them)."""
     out.mkdir(parents=True, exist_ok=True)
     for name in cases:
         if name not in CASES:
             raise AorError(f"unknown validation case {name!r} (choose from {', '.join(CASES)})")
-    # torch imports the optimisers' machinery on the first Adam (seconds): not inside a run's wall time.
-    torch.optim.Adam([torch.nn.Parameter(torch.zeros(1))])
-    rows = []
+    rows, pending = [], []
     for name in cases:
         for seed in seeds:
             for side in sides:
                 path = out / f"{name}-{side}-{profile}-seed{seed}.json"
-                if path.exists():
-                    row = json.loads(path.read_text())
-                    if row.get("eval_episodes", 10) != eval_episodes or row.get("warm_up") != WARM_UP:
-                        raise AorError(
-                            f"{path} was evaluated on {row.get('eval_episodes', 10)} episodes with warm-up "
-                            f"{row.get('warm_up', 'sb3-uniform')} (now {eval_episodes}, {WARM_UP}): "
-                            "give a new --results"
-                        )
-                    rows.append(row)
+                if not path.exists():
+                    pending.append((name, side, profile, seed, eval_episodes, path))
                     continue
-                row = run_one(CASES[name], side, profile, seed, eval_episodes)
-                staging = path.with_suffix(".tmp")
-                staging.write_text(json.dumps(row))
-                staging.replace(path)
+                row = json.loads(path.read_text())
+                if row.get("eval_episodes", 10) != eval_episodes or row.get("warm_up") != WARM_UP:
+                    raise AorError(
+                        f"{path} was evaluated on {row.get('eval_episodes', 10)} episodes with warm-up "
+                        f"{row.get('warm_up', 'sb3-uniform')} (now {eval_episodes}, {WARM_UP}): "
+                        "give a new --results"
+                    )
                 rows.append(row)
-                final, wall = row["final_return"], row["wall_s"]
-                print(f"{name} {side} seed {seed}: final {final:.1f} in {wall:.0f} s", flush=True)
+    failed = []
+
+    def report(outcome: dict[str, Any]) -> None:
+        name, side, seed = outcome["case"], outcome["side"], outcome["seed"]
+        if "error" in outcome:
+            failed.append(f"{name} {side} seed {seed}")
+            print(f"{name} {side} seed {seed}: FAILED ({outcome['error']})\n{outcome['traceback']}", flush=True)
+            return
+        rows.append(outcome)
+        final, wall = outcome["final_return"], outcome["wall_s"]
+        print(f"{name} {side} seed {seed}: final {final:.1f} in {wall:.0f} s", flush=True)
+
+    workers = max(1, min(workers, len(pending) or 1))
+    if workers == 1:
+        _warm_torch()
+        for run in pending:
+            report(_run_and_store(*run))
+    else:
+        # Spawned processes (no inherited renderer or torch state), each warmed once.
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context, initializer=_warm_torch) as pool:
+            for done in as_completed([pool.submit(_run_and_store, *run) for run in pending]):
+                report(done.result())
+    if failed:
+        raise AorError(f"{len(failed)} validation run(s) failed ({'; '.join(failed)}): rerun the same command to retry")
     # The summary covers every case stored for this profile, not only this invocation's.
     names = {(r["case"], r["side"], r["seed"]) for r in rows}
     for path in sorted(out.glob(f"*-{profile}-seed*.json")):
@@ -412,4 +465,7 @@ class ValidationOptions:
     eval_episodes: int = DEFAULT_EVAL_EPISODES
     out: Path = Path("results") / "validation"
     """The validation folder (``RESULTS/validation``)."""
+    workers: int | None = None
+    """Runs trained at once, each in its own single-threaded process (None: smoke 1, else one per
+    core: :func:`default_workers`)."""
     dry_run: bool = False
