@@ -20,7 +20,7 @@ import sys
 
 from aorbench.errors import OneLineParser, cli_entry
 from benchmarks.definitions.studies import STUDIES, StudyUnavailable, get_study, resolve
-from benchmarks.replicate import add_grid_arguments, grid_options, run_cli
+from benchmarks.jobs.grid import add_grid_arguments, grid_options, run_cli
 
 #: Studies on Gymnasium tasks, outside the viewpoint-planning grid: name -> (module, what it replicates).
 #: Each module has its own ``main(argv)`` taking ``--profile smoke|quick|paper``.

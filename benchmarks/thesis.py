@@ -46,25 +46,8 @@ from pathlib import Path
 
 from aorbench.errors import AorError, cli_entry
 from benchmarks.definitions.gymnasium.thesis_definition import DEFAULT_VARIANT, PROFILES, VARIANTS
-from benchmarks.reporting.gymnasium import thesis_report
-from benchmarks.running.gymnasium.thesis_runner import ThesisOptions, dry_run, train_study
-
-
-def run_study(
-    profile_name: str,
-    out: Path,
-    report_dir: Path,
-    only: str | None = None,
-    workers: int | None = None,
-    variant: str = DEFAULT_VARIANT,
-) -> int:
-    """Train the profile's cells (:func:`~benchmarks.running.gymnasium.thesis_runner.train_study`),
-    then build the report from every run stored for the profile and variant (the thesis folder
-    ``out``) into ``report_dir/<runs folder's name>``; 1 if a run failed."""
-    runs, failures = train_study(profile_name, out, only, workers, variant)
-    thesis_report.build(runs, report_dir / runs.name)
-    print(f"report: {report_dir / runs.name / 'report.md'}")
-    return 1 if failures else 0
+from benchmarks.jobs.gymnasium import run_thesis_study
+from benchmarks.running.gymnasium.thesis_runner import ThesisOptions, dry_run
 
 
 def parse_args(argv: list[str] | None) -> ThesisOptions:
@@ -113,7 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     options = parse_args(argv)
     if options.dry_run:
         return dry_run(options.profile, options.out, options.cells, options.variant, options.workers)
-    return run_study(options.profile, options.out, options.report_dir, options.cells, options.workers, options.variant)
+    return run_thesis_study(
+        options.profile, options.out, options.report_dir, options.cells, options.workers, options.variant
+    )
 
 
 if __name__ == "__main__":

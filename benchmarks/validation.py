@@ -62,27 +62,8 @@ from benchmarks.definitions.gymnasium.validation_definition import (
     DEFAULT_SEEDS,
     PROFILES,
 )
-from benchmarks.reporting.gymnasium.validation_summary import write_summary
-from benchmarks.running.gymnasium.validation_runner import (
-    ValidationOptions,
-    default_workers,
-    dry_run,
-    run_cases,
-    scales,
-)
-
-
-def run_and_summarise(options: ValidationOptions) -> int:
-    """Train what is left of the options' cases, then summarise every run stored for the profile
-    (``summary-PROFILE.json`` and ``.md`` beside the runs) and print the table."""
-    out, profile = options.out, options.profile
-    workers = default_workers(profile, options.workers)
-    rows = run_cases(
-        list(options.cases), profile, list(options.seeds), list(options.sides), out, options.eval_episodes, workers
-    )
-    table = write_summary(out, profile, rows, scales(out, list(dict.fromkeys(r["case"] for r in rows))))
-    print(table)
-    return 0
+from benchmarks.jobs.gymnasium import run_validation
+from benchmarks.running.gymnasium.validation_runner import ValidationOptions, dry_run
 
 
 def parse_args(argv: list[str] | None) -> ValidationOptions:
@@ -136,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         return dry_run(
             list(options.cases), options.profile, list(options.seeds), list(options.sides), options.out, options.workers
         )
-    return run_and_summarise(options)
+    return run_validation(options)
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from aorbench.errors import AorError, check_output_folder, cli_entry
 from benchmarks import ablation, replicate, report
 from benchmarks.definitions.profiles import get_profile
 from benchmarks.definitions.studies import get_study
+from benchmarks.jobs import grid
 from benchmarks.running import executors, planning, session
 from benchmarks.running.grid import DatasetRef, build_grid
 from benchmarks.store import results
@@ -234,7 +235,7 @@ def test_a_signal_stops_the_driver_and_releases_the_lock(tmp_path, small_synth, 
 # Where a study's report goes -----------------------------------------------------------------------------
 def test_a_grid_of_another_results_folder_reports_into_it(tmp_path):
     def parse(argv):
-        return replicate.grid_options(ablation.make_parser().parse_args(argv))
+        return grid.grid_options(ablation.make_parser().parse_args(argv))
 
     assert planning.report_dir(parse(["vtm"])) == Path("paper_tables")
     assert planning.report_dir(parse(["vtm", "--results", "results"])) == Path("paper_tables")

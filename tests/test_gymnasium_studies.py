@@ -9,17 +9,18 @@ import pytest
 from benchmarks import replicate
 from benchmarks.definitions.gymnasium import validation_definition
 from benchmarks.definitions.gymnasium.thesis_definition import PROFILES
+from benchmarks.jobs import grid
 from benchmarks.running.gymnasium import studies_runner
 
 
 def _args(tmp_path, *extra):
-    return replicate.grid_options(
+    return grid.grid_options(
         replicate.make_parser().parse_args(["--profile", "smoke", "--results", str(tmp_path), *extra])
     )
 
 
 def test_a_full_replicate_plans_both_studies_and_the_flag_leaves_them_out(tmp_path):
-    plan = replicate.gymnasium_plan(_args(tmp_path), full=True)
+    plan = grid.gymnasium_plan(_args(tmp_path), full=True)
     assert plan.studies() == ["thesis-reacher", "validation"]
     thesis = [run for run in plan.runs if run.study == "thesis-reacher"]
     assert {run.name for run in thesis} == set(PROFILES["smoke"].cells)
@@ -33,8 +34,8 @@ def test_a_full_replicate_plans_both_studies_and_the_flag_leaves_them_out(tmp_pa
     assert cases == set(validation_definition.CASES)
     assert {"reacher-td3", "reacher-ppo", "reacher-ddpg", "reacher-dqn"} <= cases
     assert len(plan.to_do) == len(plan.runs) and all(run.seconds is None for run in plan.runs)
-    assert replicate.gymnasium_plan(_args(tmp_path, "--no-gymnasium"), full=True) is None
-    assert replicate.gymnasium_plan(_args(tmp_path), full=False) is None  # --only / --method: a partial grid
+    assert grid.gymnasium_plan(_args(tmp_path, "--no-gymnasium"), full=True) is None
+    assert grid.gymnasium_plan(_args(tmp_path), full=False) is None  # --only / --method: a partial grid
 
 
 def test_finished_runs_are_done_and_time_the_rest(tmp_path):

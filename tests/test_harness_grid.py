@@ -26,6 +26,7 @@ import pytest
 import methods
 from benchmarks import replicate
 from benchmarks.definitions.studies import STUDIES, get_study, resolve
+from benchmarks.jobs import grid as grid_job
 from benchmarks.running import planning, session
 from benchmarks.store import results
 from tests.conftest import SMALL_SYNTH
@@ -352,7 +353,7 @@ def test_the_whole_smoke_grid(tmp_path):
     argv.remove("--no-report")
     assert replicate.main(argv) == 0
     runs = results.load_runs(tmp_path / "results" / "runs")
-    options = replicate.grid_options(replicate.make_parser().parse_args(argv))
+    options = grid_job.grid_options(replicate.make_parser().parse_args(argv))
     grid = planning.plan(options, list(STUDIES.values()), False)[0].grid
     assert len(runs.groupby(list(results.KEY_FIELDS))) == len(grid.runs)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import benchmarks
 
 COMMANDS = {"replicate", "ablation", "report", "compare", "thesis", "validation"}
-FLOORS = {"definitions", "store", "running", "reporting", "perf"}
+FLOORS = {"definitions", "store", "running", "reporting", "jobs", "perf"}
 ROOT_PACKAGES = ("aorbench", "aorgym", "data", "methods", "baselines", "benchmarks")
 
 
@@ -68,3 +68,14 @@ def test_no_module_imports_another_in_a_circle():
     edges = {module: set(graph.find_modules_directly_imported_by(module)) for module in graph.modules}
     assert "benchmarks.reporting.document" in edges  # the graph is the project's
     assert circles(edges) == []
+
+
+def test_no_command_imports_another():
+    """A command parses its flags and calls a job (benchmarks.jobs) or a wing; what two commands
+    share lives on a floor below them, so each command can be read, and replaced, alone."""
+    import grimp
+
+    graph = grimp.build_graph("benchmarks")
+    for command in COMMANDS:
+        imported = graph.find_modules_directly_imported_by(f"benchmarks.{command}")
+        assert not {f"benchmarks.{other}" for other in COMMANDS} & imported, command

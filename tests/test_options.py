@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import ablation, compare, replicate, report, thesis, validation
+from benchmarks.jobs import grid
 from benchmarks.reporting.builder import ReportOptions
 from benchmarks.reporting.comparison import CompareOptions
 from benchmarks.running.gymnasium.thesis_runner import ThesisOptions
@@ -17,8 +18,8 @@ from benchmarks.running.planning import GridOptions
 
 
 def test_no_flags_give_the_options_defaults():
-    assert replicate.grid_options(replicate.make_parser().parse_args([])) == GridOptions()
-    assert replicate.grid_options(ablation.make_parser().parse_args(["vtm"])) == GridOptions()
+    assert grid.grid_options(replicate.make_parser().parse_args([])) == GridOptions()
+    assert grid.grid_options(ablation.make_parser().parse_args(["vtm"])) == GridOptions()
     assert report.parse_args([]) == ReportOptions()
     assert thesis.parse_args([]) == ThesisOptions()
     assert validation.parse_args([]) == ValidationOptions()
@@ -28,7 +29,7 @@ def test_each_flag_arrives_in_its_field():
     argv = ["--profile", "smoke", "--dataset", "synth", "--seeds", "2", "--arms", "left,right"]
     argv += ["--method", "dql", "--method", "td3_vtm:woBC", "--set", "dql.lr=0.1", "--set", "eval.repeats=2"]
     argv += ["--workers", "3", "--nodes", "4", "--results", "R", "--report-dir", "D", "--no-report", "--no-gymnasium"]
-    options = replicate.grid_options(replicate.make_parser().parse_args(argv))
+    options = grid.grid_options(replicate.make_parser().parse_args(argv))
     assert options == GridOptions(
         profile="smoke",
         dataset="synth",

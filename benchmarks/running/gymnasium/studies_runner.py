@@ -168,9 +168,10 @@ def run(
 ) -> int:
     """Run what is left of both studies; 0 if all succeeded. A study that cannot start (a missing
     package) is reported in one line and counted. ``thesis_study(profile, out, report_dir, only=...)``
-    and ``validation_study(options)`` train a study and write its report or summary (the commands'
-    :func:`benchmarks.thesis.run_study` and :func:`benchmarks.validation.run_and_summarise`): the
-    thesis's report goes into ``report_dir/thesis``."""
+    and ``validation_study(options)`` train a study and write its report or summary
+    (:func:`benchmarks.jobs.gymnasium.run_thesis_study` and
+    :func:`benchmarks.jobs.gymnasium.run_validation`, passed in: the running wing never imports the
+    reporting one): the thesis's report goes into ``report_dir/thesis``."""
     status = 0
     for study in gym_plan.studies():
         try:
