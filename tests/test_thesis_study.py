@@ -273,3 +273,20 @@ def test_a_failed_validation_run_stops_nothing_else_and_is_one_error_line(tmp_pa
     monkeypatch.setattr(validation_runner, "run_one", real)  # the same command again retries only those
     assert validation.main([*argv, "--results", str(tmp_path)]) == 0
     assert len(list((tmp_path / "validation").glob("*-seed*.json"))) == 4
+
+
+def test_a_dry_run_with_nothing_timed_says_the_cost_is_not_known(tmp_path, capsys):
+    argv = ["--profile", "paper", "--results", str(tmp_path), "--dry-run"]
+    assert thesis.main([*argv, "--cells", "ppo-feature-N*", "--workers", "2"]) == 0
+    assert "total: not known (15 run(s) never timed here)" in capsys.readouterr().out
+    assert validation.main([*argv, "--cases", "pendulum-td3", "--seeds", "3", "--workers", "2"]) == 0
+    assert "total: not known (6 run(s) never timed here)" in capsys.readouterr().out
+    (tmp_path / "validation").mkdir()
+    timed = {"case": "pendulum-td3", "side": "ours", "seed": 0, "steps": 100, "wall_s": 9.0, "cpu_s": 3.6}
+    (tmp_path / "validation" / "pendulum-td3-ours-smoke-seed0.json").write_text(json.dumps(timed))
+    assert validation.main([*argv, "--cases", "pendulum-td3", "--seeds", "3", "--workers", "2"]) == 0
+    steps = validation_definition.CASES["pendulum-td3"].budgets["paper"]
+    hours = 3 * 0.036 * steps / 3600  # 3 seeds of ours at 36 ms of CPU a step; SB3's side never timed
+    assert f"total: est. {hours:.2f} core-hours + 3 run(s) never timed here; about {hours / 2:.2f} h on 2" in (
+        capsys.readouterr().out
+    )

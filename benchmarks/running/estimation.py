@@ -138,6 +138,16 @@ def duration(seconds: float) -> str:
     return f"{hours} h {minutes:02d} min" if hours else f"{minutes} min {seconds:02d} s"
 
 
+def total_line(core_seconds: float, untimed: int, workers: int) -> str:
+    """A dry run's total (the Gymnasium studies'): the estimated core-hours and wall hours on ``workers``, and how many
+    runs it could not time (all of them: the total is not known, rather than 0)."""
+    if untimed and not core_seconds:
+        return f"total: not known ({untimed} run(s) never timed here)"
+    extra = f" + {untimed} run(s) never timed here" if untimed else ""
+    hours = core_seconds / 3600
+    return f"total: est. {hours:.2f} core-hours{extra}; about {hours / workers:.2f} h on {workers} worker(s)"
+
+
 def estimate_runs(
     plan: Plan, dataset: BeliefDataset, options: GridOptions
 ) -> tuple[

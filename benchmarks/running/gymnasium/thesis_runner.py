@@ -49,6 +49,7 @@ from benchmarks.definitions.gymnasium.thesis_definition import (
     budget,
     warmup,
 )
+from benchmarks.running.estimation import total_line
 
 PROTOCOL_VERSION = 2
 """Bumped when what a run stores or how it is scored changes (2: greedy evaluation, policy quality)."""
@@ -381,8 +382,9 @@ def dry_run(profile_name: str, out: Path, only: str | None, variant: str, worker
             total += seconds * len(todo)
     print("\n".join(lines))
     cores = max(1, workers or profile.workers or os.cpu_count() or 1)
-    extra = f" + {untimed} run(s) never timed here" if untimed else ""
-    print(f"total: est. {total / 3600:.2f} core-hours{extra}; about {total / 3600 / cores:.2f} h on {cores} worker(s)")
+    print(total_line(total, untimed, cores))
+    if untimed:
+        print("a cell is timed by the runs of any profile under the same --results (the quick profile's take minutes)")
     print(f"runs folder: {runs}")
     return 0
 

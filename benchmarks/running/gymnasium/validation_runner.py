@@ -35,6 +35,7 @@ from benchmarks.definitions.gymnasium.validation_definition import (
     WARM_UP,
     Case,
 )
+from benchmarks.running.estimation import total_line
 
 
 def make_env_fn(case: Case):
@@ -360,9 +361,9 @@ def dry_run(
                 untimed += len(todo)
             else:
                 total += seconds * len(todo)
-    extra = f" + {untimed} run(s) never timed here" if untimed else ""
-    cores = default_workers(profile, workers)
-    print(f"total: est. {total / 3600:.2f} core-hours{extra}; about {total / 3600 / cores:.2f} h on {cores} worker(s)")
+    print(total_line(total, untimed, default_workers(profile, workers)))
+    if untimed:
+        print("a case is timed by the runs of any profile in the same folder (the smoke profile's take seconds)")
     return 0
 
 
