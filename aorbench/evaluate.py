@@ -72,7 +72,10 @@ class EvalConfig:
     of the method's training record (its ``step`` column: transitions for TD3-VTM, iterations for
     PPO-DE; 0: never), with this protocol; logged as ``val_accuracy`` (k = T) and
     ``val_mean_accuracy`` (mean over k = 1..T) columns (:meth:`TrainingRecord.checkpoint`).
-    Budgets and hyper-parameters are chosen on these curves, never on the test split."""
+    Whatever this is, the harness scores every learned run's final policy on the validation split
+    once (:meth:`TrainingRecord.validate_final`): the last row of the curve. Budgets,
+    hyper-parameters and the why-studies' best planner are chosen on these scores, never on the
+    test split."""
 
     def __post_init__(self) -> None:
         if self.horizon < 1:

@@ -53,6 +53,22 @@ class TrainingRecord:
         else:
             self.log(step, **scores)
 
+    def validate_final(self, validator: Callable[[Any], dict[str, float]], policy: Any) -> None:
+        """Score the trained ``policy`` once with ``validator`` after training, into the last row
+        (a row at step 0 if none was logged), unless that row already holds the scores (a
+        :meth:`checkpoint` at the last logged step scored the policy training ended with). So every
+        run's curve ends with its final policy's validation score, whatever ``validate_every``."""
+        if self.rows and any(name in self.rows[-1] for name in ("val_accuracy", "val_mean_accuracy")):
+            return
+        started, started_cpu = time.perf_counter(), time.process_time()
+        scores = {name: float(value) for name, value in validator(policy).items()}
+        self.validation_seconds += time.perf_counter() - started
+        self.validation_cpu_seconds += time.process_time() - started_cpu
+        if self.rows:
+            self.rows[-1].update(scores)
+        else:
+            self.log(0, **scores)
+
     def log(self, step: int, **scalars: float) -> None:
         row = {"step": int(step)}
         for name, value in scalars.items():

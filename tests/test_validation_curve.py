@@ -17,12 +17,17 @@ from benchmarks.running.grid import DatasetRef, resolve_run
 
 #: Runs of a few seconds: TD3-VTM logs every 50 transitions, PPO-DE every iteration, E-TRPO every
 #: pass, DQL every 50 iterations. The paper reference merges runs with and without a validation
-#: curve as one run, so every why-planner is checked.
+#: curve as one run, so every why-planner is checked. The last step listed is always the final
+#: policy's score (PPO-DE and DQL: validate_every does not reach it, the final validation does).
 SMALL = {
     "td3_vtm": ({"total_steps": 150, "learning_starts": 64, "log_every": 50, "hidden_sizes": [16]}, 50, [50, 100, 150]),
-    "ppo_de": ({"iterations": 3, "num_trajectories": 16, "hidden_size": 32, "minibatch_size": 64}, 2, [2]),
+    "ppo_de": ({"iterations": 3, "num_trajectories": 16, "hidden_size": 32, "minibatch_size": 64}, 2, [2, 3]),
     "etrpo": ({"passes": 3, "sequences_per_pass": 8}, 1, [1, 2, 3]),
-    "dql": ({"iterations": 150, "log_every": 50, "learning_starts": 64, "num_envs": 16, "batch_size": 32}, 100, [100]),
+    "dql": (
+        {"iterations": 150, "log_every": 50, "learning_starts": 64, "num_envs": 16, "batch_size": 32},
+        100,
+        [100, 150],
+    ),
 }
 
 
@@ -48,6 +53,25 @@ def test_checkpoint_merges_scores_into_the_row_of_its_step_and_skips_until_due()
         record.set_validation(lambda policy: {}, every=0)
 
 
+def test_the_final_validation_fills_the_last_row_once():
+    scored = []
+
+    def validator(policy: str) -> dict[str, float]:
+        scored.append(policy)
+        return {"val_accuracy": 0.7, "val_mean_accuracy": 0.6}
+
+    record = TrainingRecord()
+    record.log(10, loss=1.0)
+    record.log(20, loss=0.5)
+    record.validate_final(validator, "final")
+    assert record.frame()["val_accuracy"].isna().tolist() == [True, False] and scored == ["final"]
+    record.validate_final(validator, "again")  # the last row holds scores already: not scored twice
+    assert scored == ["final"] and record.validation_seconds > 0
+    empty = TrainingRecord()  # a method that logged nothing: a row of its own at step 0
+    empty.validate_final(validator, "final")
+    assert empty.frame().to_dict("records") == [{"step": 0, "val_accuracy": 0.7, "val_mean_accuracy": 0.6}]
+
+
 @pytest.mark.parametrize("method", sorted(SMALL))
 def test_validation_curve_is_on_the_validation_split_and_leaves_training_unchanged(method, small_synth, tmp_path):
     entry = catalog.get_entry(method)
@@ -62,8 +86,12 @@ def test_validation_curve_is_on_the_validation_split_and_leaves_training_unchang
     # Training and the test evaluation are the same with or without the validation curve.
     assert result.policy == without.policy
     pd.testing.assert_frame_equal(result.evaluation, without.evaluation)
-    assert "val_accuracy" not in without.curves
+    # Without a curve a learned run still scores its final policy on validation, once, in its last row:
+    # the same number the curve ends with.
+    final = without.curves.dropna(subset=["val_accuracy"])
+    assert final["step"].tolist() == [without.curves["step"].iloc[-1]] == [steps[-1]]
     curve = result.curves.dropna(subset=["val_accuracy"])
+    assert final["val_accuracy"].iloc[-1] == curve["val_accuracy"].iloc[-1]
     assert curve["step"].tolist() == steps
     assert curve["val_accuracy"].between(0, 1).all() and curve["val_mean_accuracy"].between(0, 1).all()
     assert result.provenance["wall_time_s"]["validation"] > 0

@@ -11,7 +11,8 @@ and builds, for the report:
   random full moves, the best blind policy), the label-free ceilings and the oracle under each
   setting (mean over seeds, 95% t-interval);
 - per setting, the learned planner picked on the VALIDATION split (the last point of each run's
-  validation curve, ``eval.validate_every`` > 0; never the test split), and its test difference at
+  validation curve: its final policy's score, which every learned run stores since 2026-12-21,
+  before that only with ``eval.validate_every`` > 0; never the test split), and its test difference at
   k = T to random (the papers' yardstick), to the best blind policy (the member of the blind family
   best on validation under the same setting) and to random full moves, each a Welch t-interval at the
   Bonferroni level 1 - 0.05 / n for the n planners the pick could choose from (those with a
@@ -237,8 +238,9 @@ def _gap_closed(best: float, random: float, ceiling: float) -> float:
 
 
 def validation_scores(tables: ResultTables, item: Config, arm: str) -> np.ndarray:
-    """Per seed, the last ``val_accuracy`` of the run's training curve (empty where a run has none:
-    runs that logged no validation curve, ``eval.validate_every`` = 0, cannot be picked). A run of an
+    """Per seed, the last ``val_accuracy`` of the run's training curve, its final policy's score
+    (empty where a run has none: runs stored before every learned run scored its final policy, with
+    ``eval.validate_every`` = 0, cannot be picked). A run of an
     evaluation-only setting (``first-frame``) carries the curve of the run that trained its policy,
     scored under the common protocol: its pick is made on that protocol's validation, not its own."""
     scores = []
@@ -588,9 +590,10 @@ def why_paragraphs(
 
 
 NO_PICK = (
-    "No stored run of these settings logged a validation curve, and the pick never reads the test split: "
-    "rerun the why-studies with validation on (`--set eval.validate_every=1`; TD3-VTM also needs a "
-    "`td3_vtm.log_every` that divides its budget) in a results folder of their own."
+    "No stored run of these settings logged a validation score, and the pick never reads the test split. "
+    "Every learned run scores its final policy on validation since 2026-12-21; runs stored before that "
+    "carry no score unless they were made with `--set eval.validate_every=N`: rerun them in a results "
+    "folder of their own."
 )
 """What the report says where no planner could be picked."""
 

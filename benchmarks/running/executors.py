@@ -169,8 +169,10 @@ def execute_run(
     if spec.trained is not None:
         return _evaluate_trained(spec, dataset_ref, code, dataset, eval_config)
     record = TrainingRecord(show_progress=False)
+    # An evaluation-only setting's run is validated as the run that trains its policy (common protocol).
+    validation = eval_config if spec.validation_config is None else config_from_dict(EvalConfig, spec.validation_config)
     if eval_config.validate_every > 0 and entry.training_env is not None:
-        record.set_validation(_validator(dataset, key.arm, eval_config), eval_config.validate_every)
+        record.set_validation(_validator(dataset, key.arm, validation), eval_config.validate_every)
     # CPU time beside wall time: on a shared machine a run's wall time measures the load as much as
     # the run; its process CPU time (one torch thread) is what an idle worker would take.
     started, started_cpu = time.perf_counter(), time.process_time()
@@ -181,6 +183,11 @@ def execute_run(
         tracks = _tracks(dataset, key.arm, "train", env_config.belief_floor)
         env = ViewpointPlanningVecEnv(tracks, env_config, num_envs=training.num_envs, seed=key.seed)
     policy = entry.train(env, config, key.seed, record)
+    if not entry.baseline:
+        # The why-studies pick a planner on its final policy's validation score, never on the test
+        # split: every learned run measures it once (an evaluation pass, about 1% of a run's time),
+        # on the policy as stored (a copy: nothing it does can reach the test evaluation below).
+        record.validate_final(_validator(dataset, key.arm, validation), policy_from_bytes(policy_bytes(policy)))
     record.close()
     train_time = time.perf_counter() - started - record.validation_seconds
     train_cpu = time.process_time() - started_cpu - record.validation_cpu_seconds

@@ -82,6 +82,10 @@ class RunSpec:
     config, environment and seed, so by determinism the same policy). Once that run is finished the
     driver attaches its policy (:attr:`trained`) and this run only evaluates it; until then, or if it
     failed, this run trains its own."""
+    validation_config: dict[str, Any] | None = None
+    """The protocol the run's validation scores are taken under, when it is not ``eval_config``: a
+    run of an evaluation-only setting is scored as the run that trains its policy (:attr:`trained_as`,
+    the common protocol), whether it reuses that run's curve or trains its own. Not stored."""
     trained: TrainedPolicy | None = dataclasses.field(default=None, compare=False, repr=False)
     """Filled by the driver at dispatch: :attr:`trained_as`'s policy, to evaluate instead of training."""
 
@@ -214,11 +218,15 @@ def resolve_run(
     if entry.training_env is not None:
         training = entry.training_env(config)
         training_env = config_to_dict(dataclasses.replace(training, env=replace_checked(training.env, env_overrides)))
+    user_eval_overrides = eval_overrides
     eval_overrides = {**settings.eval_overrides(setting, entry.baseline), **(eval_overrides or {})}
     key = RunKey(dataset.name, dataset.hash, profile.name, entry.name, variant, arm, seed)
-    trained_as = None
+    trained_as, validation_config = None, None
     if not entry.baseline and settings.evaluation_only(setting):
         trained_as = dataclasses.replace(key, variant=settings.split_variant(variant)[0])
+        validation_config = config_to_dict(
+            replace_checked(profile.eval_config(seed), {**entry.eval_overrides, **(user_eval_overrides or {})})
+        )
     return RunSpec(
         key=key,
         module=entry.module,
@@ -236,6 +244,7 @@ def resolve_run(
         budget_scale=work / smoke_work if smoke_work > 0 else 0.0,
         env_overrides=env_overrides,
         trained_as=trained_as,
+        validation_config=validation_config,
     )
 
 
