@@ -11,8 +11,8 @@ and builds, for the report:
   random full moves, the best blind policy), the label-free ceilings and the oracle under each
   setting (mean over seeds, 95% t-interval);
 - per setting, the learned planner picked on the VALIDATION split (the last point of each run's
-  validation curve: its final policy's score, which every learned run stores since 2026-12-21,
-  before that only with ``eval.validate_every`` > 0; never the test split), and its test difference at
+  validation curve: its final policy's score, which every learned run stores (runs of earlier
+  versions only with ``eval.validate_every`` > 0); never the test split), and its test difference at
   k = T to random (the papers' yardstick), to the best blind policy (the member of the blind family
   best on validation under the same setting) and to random full moves, each a Welch t-interval at the
   Bonferroni level 1 - 0.05 / n for the n planners the pick could choose from (those with a
@@ -591,9 +591,9 @@ def why_paragraphs(
 
 NO_PICK = (
     "No stored run of these settings logged a validation score, and the pick never reads the test split. "
-    "Every learned run scores its final policy on validation since 2026-12-21; runs stored before that "
-    "carry no score unless they were made with `--set eval.validate_every=N`: rerun them in a results "
-    "folder of their own."
+    "Every learned run scores its final policy on validation, but runs stored by earlier versions of the "
+    "suite carry no score unless they were made with `--set eval.validate_every=N`: rerun them in a "
+    "results folder of their own."
 )
 """What the report says where no planner could be picked."""
 
