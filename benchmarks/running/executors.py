@@ -183,11 +183,12 @@ def execute_run(
         tracks = _tracks(dataset, key.arm, "train", env_config.belief_floor)
         env = ViewpointPlanningVecEnv(tracks, env_config, num_envs=training.num_envs, seed=key.seed)
     policy = entry.train(env, config, key.seed, record)
+    stored = policy_bytes(policy)
     if not entry.baseline:
         # The why-studies pick a planner on its final policy's validation score, never on the test
         # split: every learned run measures it once (an evaluation pass, about 1% of a run's time),
         # on the policy as stored (a copy: nothing it does can reach the test evaluation below).
-        record.validate_final(_validator(dataset, key.arm, validation), policy_from_bytes(policy_bytes(policy)))
+        record.validate_final(_validator(dataset, key.arm, validation), policy_from_bytes(stored))
     record.close()
     train_time = time.perf_counter() - started - record.validation_seconds
     train_cpu = time.process_time() - started_cpu - record.validation_cpu_seconds
@@ -202,7 +203,7 @@ def execute_run(
         wall={"train": train_time, "eval": eval_time, "validation": record.validation_seconds},
         cpu={"train": train_cpu, "eval": eval_cpu, "validation": record.validation_cpu_seconds},
     )
-    return RunResult(key, evaluation, record.frame(), policy_bytes(policy), provenance)
+    return RunResult(key, evaluation, record.frame(), stored, provenance)
 
 
 def _evaluate_trained(
