@@ -142,3 +142,49 @@ def test_generated_sources_share_the_track_layout_checks(bad):
     for config_cls in (SynthConfig, RenderedConfig):
         with pytest.raises(ValueError):
             config_cls(**bad)
+
+
+# --- the Gymnasium studies' run storage (benchmarks/running/gymnasium/storage.py) ---
+
+
+def test_store_run_writes_the_row_atomically_and_returns_it(tmp_path):
+    from benchmarks.running.gymnasium.storage import store_run
+
+    path = tmp_path / "cell-seed0.json"
+    row = store_run(path, lambda: {"cell": "cell", "seed": 0, "value": 1.5}, {"cell": "cell", "seed": 0})
+    assert row == {"cell": "cell", "seed": 0, "value": 1.5}
+    assert json.loads(path.read_text()) == row
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cell-seed0.json"]  # no staging file left
+
+
+def test_store_run_turns_a_raising_run_into_a_failure_record_and_writes_nothing(tmp_path):
+    from benchmarks.running.gymnasium.storage import store_run
+
+    def boom():
+        raise ValueError("the detector saw nothing\nsecond line")
+
+    outcome = store_run(tmp_path / "cell-seed1.json", boom, {"cell": "cell", "seed": 1})
+    assert outcome["cell"] == "cell" and outcome["seed"] == 1
+    assert outcome["error"] == "ValueError: the detector saw nothing"
+    assert "Traceback" in outcome["traceback"] and "boom" in outcome["traceback"]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_one_line_names_the_type_alone_for_an_empty_message():
+    from benchmarks.running.gymnasium.storage import one_line
+
+    assert one_line(RuntimeError()) == "RuntimeError"
+    assert one_line(RuntimeError("\n  first  \nsecond")) == "RuntimeError: first"
+
+
+def test_worker_count_prefers_the_request_then_the_profile_then_the_cores(monkeypatch):
+    from benchmarks.running.gymnasium import storage
+
+    monkeypatch.setattr(storage.os, "cpu_count", lambda: 6)
+    assert storage.worker_count(3, 2) == 3
+    assert storage.worker_count(None, 2) == 2
+    assert storage.worker_count(None) == 6
+    assert storage.worker_count(None, smoke=True) == 1
+    assert storage.worker_count(0) == 6
+    monkeypatch.setattr(storage.os, "cpu_count", lambda: None)
+    assert storage.worker_count(None) == 1

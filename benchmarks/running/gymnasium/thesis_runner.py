@@ -12,9 +12,7 @@ from __future__ import annotations
 import fnmatch
 import json
 import multiprocessing
-import os
 import time
-import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +48,7 @@ from benchmarks.definitions.gymnasium.thesis_definition import (
     warmup,
 )
 from benchmarks.running.estimation import total_line
+from benchmarks.running.gymnasium.storage import store_run, worker_count
 
 PROTOCOL_VERSION = 2
 """Bumped when what a run stores or how it is scored changes (2: greedy evaluation, policy quality)."""
@@ -276,15 +275,7 @@ def _train_and_store(
     """One run, written atomically to ``runs``; its row, or for a run that raised, its failure record
     (cell, seed, one-line error, traceback): one run's failure never stops the others."""
     path = runs / f"{cell.name}-seed{seed}.json"
-    try:
-        row = run_cell(cell, profile, seed, variant)
-    except Exception as error:
-        message = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}".rstrip(": ")
-        return {"cell": cell.name, "seed": seed, "error": message, "traceback": traceback.format_exc()}
-    staging = path.with_suffix(".tmp")
-    staging.write_text(json.dumps(row))
-    staging.replace(path)
-    return row
+    return store_run(path, lambda: run_cell(cell, profile, seed, variant), {"cell": cell.name, "seed": seed})
 
 
 def _report(outcome: dict[str, Any], failed_dir: Path) -> None:
@@ -381,7 +372,7 @@ def dry_run(profile_name: str, out: Path, only: str | None, variant: str, worker
         else:
             total += seconds * len(todo)
     print("\n".join(lines))
-    cores = max(1, workers or profile.workers or os.cpu_count() or 1)
+    cores = worker_count(workers, profile.workers)
     print(total_line(total, untimed, cores))
     if untimed:
         print("a cell is timed by the runs of any profile under the same --results (the quick profile's take minutes)")
@@ -420,7 +411,7 @@ def train_study(
     pending = [(c, s) for c in cells for s in profile.seeds if not (runs / f"{c.name}-seed{s}.json").exists()]
     # The costly runs first, so that the last ones to finish are short (pixels, then detection).
     pending.sort(key=lambda run: (run[0].observation != "pixels", run[0].observation != "detection"))
-    workers = max(1, min(workers or profile.workers or os.cpu_count() or 1, len(pending) or 1))
+    workers = min(worker_count(workers, profile.workers), len(pending) or 1)
     outcomes = []
     if workers == 1:
         for cell, seed in pending:  # each reported as it finishes (a long study shows its progress)

@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
-import os
 import time
-import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +34,7 @@ from benchmarks.definitions.gymnasium.validation_definition import (
     Case,
 )
 from benchmarks.running.estimation import total_line
+from benchmarks.running.gymnasium.storage import store_run, worker_count
 
 
 def make_env_fn(case: Case):
@@ -343,7 +342,7 @@ def estimate_seconds(case: Case, side: str, profile: str, out: Path) -> float | 
 
 def default_workers(profile: str, workers: int | None = None) -> int:
     """``workers``, or by default one per core (smoke: 1), like the thesis study."""
-    return max(1, workers or (1 if profile == "smoke" else os.cpu_count() or 1))
+    return worker_count(workers, smoke=profile == "smoke")
 
 
 def dry_run(
@@ -376,15 +375,8 @@ def _warm_torch() -> None:
 def _run_and_store(name: str, side: str, profile: str, seed: int, eval_episodes: int, path: Path) -> dict[str, Any]:
     """One run, written atomically to ``path``; its row, or for a run that raised, a failure record
     (case, side, seed, one-line error, traceback): one run's failure never stops the others."""
-    try:
-        row = run_one(CASES[name], side, profile, seed, eval_episodes)
-    except Exception as error:
-        message = f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}".rstrip(": ")
-        return {"case": name, "side": side, "seed": seed, "error": message, "traceback": traceback.format_exc()}
-    staging = path.with_suffix(".tmp")
-    staging.write_text(json.dumps(row))
-    staging.replace(path)
-    return row
+    identity = {"case": name, "side": side, "seed": seed}
+    return store_run(path, lambda: run_one(CASES[name], side, profile, seed, eval_episodes), identity)
 
 
 def run_cases(
