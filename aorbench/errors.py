@@ -24,6 +24,13 @@ from pathlib import Path
 from typing import NoReturn
 
 
+def one_line(error: BaseException) -> str:
+    """``Type: first line of the message`` (``Type`` alone for an empty message): how a run that
+    raised is recorded in a grid's or a study's failure list, its traceback kept beside it."""
+    lines = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {lines[0].strip()}" if lines else type(error).__name__
+
+
 class AorError(Exception):
     """A problem with the user's input or environment, reported as one line."""
 

@@ -171,10 +171,25 @@ def test_store_run_turns_a_raising_run_into_a_failure_record_and_writes_nothing(
 
 
 def test_one_line_names_the_type_alone_for_an_empty_message():
-    from benchmarks.running.gymnasium.storage import one_line
+    from aorbench.errors import one_line
 
     assert one_line(RuntimeError()) == "RuntimeError"
     assert one_line(RuntimeError("\n  first  \nsecond")) == "RuntimeError: first"
+
+
+def test_a_grid_run_that_raises_is_recorded_with_the_same_one_line_rule(monkeypatch):
+    import types
+
+    from benchmarks.running import executors
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("\n  the policy diverged  \nstep 812")
+
+    monkeypatch.setattr(executors, "execute_run", boom)
+    outcome = executors._guarded(types.SimpleNamespace(key=("td3_vtm", "ours", 0)), None, {})
+    assert isinstance(outcome, executors.RunFailure)
+    assert outcome.error == "RuntimeError: the policy diverged"  # not "RuntimeError: " (the blank first line)
+    assert "Traceback" in outcome.traceback and "boom" in outcome.traceback
 
 
 def test_worker_count_prefers_the_request_then_the_profile_then_the_cores(monkeypatch):

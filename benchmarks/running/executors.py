@@ -44,7 +44,7 @@ import torch
 from aorbench.config import config_from_dict
 from aorbench.dataset import BeliefDataset
 from aorbench.env import EnvConfig, ViewpointPlanningVecEnv
-from aorbench.errors import AorError
+from aorbench.errors import AorError, one_line
 from aorbench.evaluate import EvalConfig, evaluate
 from aorbench.nn import set_threads
 from aorbench.policy import Policy
@@ -264,7 +264,7 @@ def _guarded(spec: RunSpec, dataset_ref: DatasetRef, code: dict[str, Any], datas
     try:
         return execute_run(spec, dataset_ref, code, dataset)
     except Exception as error:  # a failing run is reported; the rest of the grid goes on
-        return RunFailure(spec.key, f"{type(error).__name__}: {error}".splitlines()[0], traceback.format_exc())
+        return RunFailure(spec.key, one_line(error), traceback.format_exc())
 
 
 def _guarded_on_ray_node(spec: RunSpec, dataset_ref: DatasetRef, code: dict[str, Any], dataset: BeliefDataset):

@@ -11,11 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-
-def one_line(error: BaseException) -> str:
-    """``Type: first line of the message`` (``Type`` alone for an empty message)."""
-    lines = str(error).strip().splitlines()
-    return f"{type(error).__name__}: {lines[0].strip()}" if lines else type(error).__name__
+from aorbench.errors import one_line
 
 
 def store_run(path: Path, train: Callable[[], dict[str, Any]], identity: dict[str, Any]) -> dict[str, Any]:
