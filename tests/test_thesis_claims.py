@@ -293,3 +293,16 @@ def test_statistics_are_the_documented_numbers():
     assert left[0] == pytest.approx(1 - 128 * (reached[0] + 10) / row["steps"])
     ratio, _ = thesis_claims.LogSecondsPerStep().per_seed(frame, group, thesis_claims.ARM, 0)
     assert ratio[0] == pytest.approx(math.log(0.002))
+
+
+def test_a_tables_not_run_cells_point_at_one_lettered_note_per_reason():
+    from benchmarks.definitions.gymnasium.thesis_definition import PAPER_NOT_RUN
+
+    text = thesis_report.table_markdown("6.1", {}, "paper")
+    rows = [line for line in text.splitlines() if line.startswith("| feature") or line.startswith("| pixels")]
+    assert rows[0].count("not run (a)") == 3  # the three N levels, one note
+    assert rows[1].count("not run (c)") == 3
+    notes = [line for line in text.splitlines() if line.startswith("Not run: ")]
+    assert len(notes) == 1 and notes[0].count("(a)") == notes[0].count("(b)") == notes[0].count("(c)") == 1
+    assert PAPER_NOT_RUN["pixels"] in notes[0] and "(d)" not in notes[0]
+    assert thesis_report.table_markdown("6.1", {}, "quick").count("not in this profile") == 1

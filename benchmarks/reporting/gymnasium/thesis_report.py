@@ -245,6 +245,7 @@ def table_markdown(table: str, summary: dict[str, dict[str, Any]], profile: str 
         "| observation | " + " | ".join(columns) + " |",
         "|---|" + "---|" * len(columns),
     ]
+    reasons: list[str] = []  # why a cell was not run, each once, as a lettered note under the table
     for observation in OBSERVATIONS:
         cells = []
         for bins in BINS if kind == "discrete" else (0,):
@@ -256,7 +257,9 @@ def table_markdown(table: str, summary: dict[str, dict[str, Any]], profile: str 
                     PAPER_NOT_RUN.get(observation, "not in this run") if profile == "paper" else "not in this profile"
                 )
                 why = NOT_RUNNABLE.get((algo, observation), default)
-                ours = f"not run ({why})"
+                if why not in reasons:
+                    reasons.append(why)
+                ours = f"not run ({_note_mark(reasons.index(why))})"
             else:
                 ours = fmt(entry["converged"], entry["converged_std"], entry["seeds"])
                 if entry["last_k_used"] < k:
@@ -265,7 +268,14 @@ def table_markdown(table: str, summary: dict[str, dict[str, Any]], profile: str 
                     ours += f" [{fmt(entry['greedy'], entry['greedy_std'], entry['greedy_seeds'])}]"
             cells.append(f"{ours} / {thesis_text}")
         lines.append(f"| {observation} | " + " | ".join(cells) + " |")
+    if reasons:
+        lines += ["", "Not run: " + "; ".join(f"({_note_mark(i)}) {why}" for i, why in enumerate(reasons)) + "."]
     return "\n".join(lines) + "\n"
+
+
+def _note_mark(index: int) -> str:
+    """The letter of a table's ``index``-th note: a, b, c, ..."""
+    return "abcdefghijklmnopqrstuvwxyz"[index]
 
 
 def quality_markdown(summary: dict[str, dict[str, Any]]) -> str:
