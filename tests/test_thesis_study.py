@@ -101,6 +101,18 @@ def test_validation_verdict_is_tost_equivalence_with_non_inferiority_beside():
     rows = [*(_row("sb3", v, i) for i, v in enumerate(sb3)), *(_row("ours", v - 5, i) for i, v in enumerate(sb3))]
     line = validation_summary.summarise(rows, {"c": -250.0})[0]
     assert line["margin"] == 25.0 and line["verdict"] == "equivalent" and "zoo" not in line
+    assert validation_summary.side_text(line["ours"]).startswith("-165.0 [") and "-5.0 [-22." in (
+        validation_summary.difference_text(line["difference"])
+    )
+
+
+def test_a_validation_side_of_one_seed_shows_no_interval():
+    rows = [_row("ours", -149.5, 0), _row("sb3", -148.2, 0)]
+    line = validation_summary.summarise(rows, {"c": -1261.0})[0]
+    assert validation_summary.side_text(line["ours"]) == "-149.5 (1 seed)"
+    assert validation_summary.difference_text(line["difference"]) == "-1.3 (no interval: 1 seed a side)"
+    table = validation_summary.markdown([line])
+    assert "nan" not in table and "[-149.5, -149.5]" not in table
 
 
 def test_bad_study_input_is_one_line(tmp_path, capsys):

@@ -35,7 +35,7 @@ from benchmarks.definitions.gymnasium.thesis_definition import (
 )
 from benchmarks.reporting import tables
 from benchmarks.reporting.claims import ClaimResult
-from benchmarks.reporting.gymnasium import thesis_claims
+from benchmarks.reporting.gymnasium import thesis_claims, validation_summary
 from benchmarks.reporting.gymnasium.thesis_claims import SCALES_FILE, converged
 
 SUCCESS_TOLERANCE = 0.019
@@ -110,7 +110,7 @@ def validation_table(folder: Path, profile: str) -> tables.Table | None:
         row: dict[str, str] = {"case": line["case"]}
         for side, name in (("ours", "ours"), ("sb3", "SB3")):
             s = line.get(side)
-            row[f"{name}: mean [95% CI]"] = f"{s['mean']:.1f} [{s['ci'][0]:.1f}, {s['ci'][1]:.1f}]" if s else "not run"
+            row[f"{name}: mean [95% CI]"] = validation_summary.side_text(s)
             row[f"{name} seeds"] = str(s["seeds"]) if s else "0"
             row[f"{name} wall s"] = f"{s['wall_s']:.0f}" if s else tables.MISSING
         zoo = line.get("zoo")
@@ -119,11 +119,7 @@ def validation_table(folder: Path, profile: str) -> tables.Table | None:
         else:
             row["rl-zoo (published)"] = f"{zoo['mean']:.1f} ({zoo['steps']})" if zoo else "not published"
         difference = line.get("difference")
-        row["ours - SB3 [90% CI]"] = (
-            f"{difference['value']:.1f} [{difference['ci90'][0]:.1f}, {difference['ci90'][1]:.1f}]"
-            if difference
-            else tables.MISSING
-        )
+        row["ours - SB3 [90% CI]"] = validation_summary.difference_text(difference) if difference else tables.MISSING
         row["margin"] = f"{line['margin']:.1f}" if line.get("margin") else tables.MISSING
         # A summary stored before the TOST verdict (no margin) carries the old rule's "ok" / "worse",
         # which said "ok" for a policy one std worse: shown as that, never as an equivalence.

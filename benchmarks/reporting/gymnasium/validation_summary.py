@@ -81,6 +81,25 @@ def summarise(rows: list[dict[str, Any]], scales: dict[str, float] | None = None
     return out
 
 
+def side_text(side: dict[str, Any] | None) -> str:
+    """A side's mean with its 95% t-interval; one seed has no interval: ``mean (1 seed)``."""
+    if not side:
+        return "not run"
+    if side["seeds"] < 2:
+        return f"{side['mean']:.1f} (1 seed)"
+    return f"{side['mean']:.1f} [{side['ci'][0]:.1f}, {side['ci'][1]:.1f}]"
+
+
+def difference_text(difference: dict[str, Any] | None) -> str:
+    """Ours - SB3 with its 90% Welch interval (TOST's); without one (a side of one seed) the value alone."""
+    if not difference:
+        return "-"
+    low, high = difference["ci90"]
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return f"{difference['value']:.1f} (no interval: 1 seed a side)"
+    return f"{difference['value']:.1f} [{low:.1f}, {high:.1f}]"
+
+
 def markdown(summary: list[dict[str, Any]]) -> str:
     lines = [
         "| case | ours: mean [95% CI] | SB3: mean [95% CI] | rl-zoo (published) | seeds | wall s (ours / SB3) | "
@@ -88,16 +107,12 @@ def markdown(summary: list[dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for line in summary:
-        cells = []
-        for side in ("ours", "sb3"):
-            s = line.get(side)
-            cells.append(f"{s['mean']:.1f} [{s['ci'][0]:.1f}, {s['ci'][1]:.1f}]" if s else "not run")
+        cells = [side_text(line.get(side)) for side in ("ours", "sb3")]
         zoo = line.get("zoo")
         zoo_text = f"{zoo['mean']:.1f} ({zoo['steps']})" if zoo else "not published"
         seeds = "/".join(str(line[s]["seeds"]) for s in ("ours", "sb3") if s in line)
         walls = " / ".join(f"{line[s]['wall_s']:.0f}" for s in ("ours", "sb3") if s in line)
-        d = line.get("difference")
-        diff = f"{d['value']:.1f} [{d['ci90'][0]:.1f}, {d['ci90'][1]:.1f}]" if d else "-"
+        diff = difference_text(line.get("difference"))
         margin = f"{line['margin']:.1f}" if "margin" in line else "-"
         lines.append(
             f"| {line['case']} | {cells[0]} | {cells[1]} | {zoo_text} | {seeds} | {walls} | {diff} | {margin} | "
