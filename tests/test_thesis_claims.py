@@ -161,6 +161,31 @@ def test_c1_is_judged_on_every_row_of_fig_6_1():
     assert results["C1-pixels"].verdict is Verdict.NOT_RUN
 
 
+def test_return_claims_size_seeds_for_a_tenth_of_their_cells_return_scale():
+    from benchmarks.reporting import stats
+
+    results = _by_id(thesis_claims.evaluate(_runs(), scales=SCALES))
+    # C1 (feature): N = 5, 7, 11, scales 152, 140, 126 -> a tenth of their mean, 13.93.
+    returns = {thesis_claims.AUC.describe(), thesis_claims.GREEDY.describe()}
+    for comparison in results["C1"].comparisons:
+        if comparison.statistic in returns:
+            ((effect, seeds),) = comparison.seeds_needed
+            assert effect == pytest.approx(0.1 * (152 + 140 + 126) / 3, abs=0.005)
+            std = comparison.pooled_std
+            assert seeds == stats.seeds_to_detect(effect, [std, std], [1.0, -1.0])
+        else:  # the budget left at the threshold is a share, not a return: no effect declared
+            assert comparison.statistic == thesis_claims.SPEED.describe() and not comparison.seeds_needed
+    # C7: continuous cells only, a tenth of 108.
+    c7 = [r for r in results["C7"].comparisons if r.statistic == thesis_claims.CONVERGED.describe()]
+    assert [e for e, _ in c7[0].seeds_needed] == [pytest.approx(10.8)]
+    # No scales stored: nothing declared, the design's MDE alone.
+    bare = _by_id(thesis_claims.evaluate(_runs()))["C1"].comparisons
+    assert all(not r.seeds_needed for r in bare) and all(math.isfinite(r.detectable) for r in bare)
+    # The report's verdict rules name the thesis's margins and effects, not accuracy's.
+    rules = " ".join(tables.verdict_rules_text(thesis_claims.MARGINS_RULE, thesis_claims.DECLARED_EFFECTS_RULE))
+    assert "accuracy:" not in rules and "mean accuracy (" not in rules and "return scale" in rules
+
+
 def test_c5_converged_and_c6_are_equivalence_within_a_tenth_of_the_return_scale():
     # DDPG: margin 0.1 x 108 = 10.8. Values 2 apart, little noise: the 90% CI lies inside +-10.8.
     close = {"ddpg-feature-continuous": [-20.0, -21.0, -19.0], "ddpg-detection-continuous": [-22.0, -23.0, -21.0],

@@ -269,8 +269,20 @@ def _tidy_row(arm: str, entry: ResolvedEntry, statistic: str, summary: stats.See
 
 
 # Claims --------------------------------------------------------------------------------------------
-def verdict_rules_text() -> list[str]:
-    """The verdict rules, stated once in the report."""
+PAPERS_MARGINS = (
+    f"Margins are declared with each claim, never computed from the runs judged: A >= B tolerates "
+    f"{NON_INFERIORITY_MARGIN:g} mean accuracy ({NON_INFERIORITY_WHY}); A >= B holds even when A is "
+    "significantly below B, as long as it is significantly less than the margin below. Claims about training "
+    "curves compare one configuration's per-seed statistic with the threshold the claim names."
+)
+"""The margins sentence of the papers' claims (another study states its own in :func:`verdict_rules_text`)."""
+PAPERS_DECLARED_EFFECTS = f"accuracy: {', '.join(f'{d:g}' for d in DECLARED_EFFECTS)}"
+"""The declared effect sizes of the papers' claims, as the power sentence names them."""
+
+
+def verdict_rules_text(margins: str = PAPERS_MARGINS, declared_effects: str = PAPERS_DECLARED_EFFECTS) -> list[str]:
+    """The verdict rules, stated once in the report; ``margins`` and ``declared_effects`` say what a
+    study's claims declare (the papers' accuracy margins and effects by default)."""
     return [
         *(f"{rule}." for rule in VERDICT_RULES.values()),
         CLAIM_RULE,
@@ -281,10 +293,7 @@ def verdict_rules_text() -> list[str]:
         "p for an equivalence), p fails (Holm) the p that reads fails, Holm-adjusted over the claim's deciding "
         "comparisons (m of them). A comparison can therefore hold with p < 0.05 in a large claim, and a comparison "
         "whose own 95% CI lies on the wrong side of 0 can stay inconclusive there.",
-        f"Margins are declared with each claim, never computed from the runs judged: A >= B tolerates "
-        f"{NON_INFERIORITY_MARGIN:g} mean accuracy ({NON_INFERIORITY_WHY}); A >= B holds even when A is "
-        "significantly below B, as long as it is significantly less than the margin below. Claims about training "
-        "curves compare one configuration's per-seed statistic with the threshold the claim names.",
+        margins,
         "P(improvement) is the probability that one seed of each configuration shows the claimed order "
         "(rliable's probability of improvement; ties count half), with its stratified-bootstrap 95% interval "
         f"(each configuration's seeds resampled on their own, {stats.BOOTSTRAP_REPS} resamples) where every "
@@ -293,7 +302,7 @@ def verdict_rules_text() -> list[str]:
         f"Power is prospective: every judged comparison shows its design's minimum detectable effect (MDE: the "
         f"distance from the boundary its seeds detect with {stats.POWER:.0%} power at 0.05, the level at which a "
         "comparison holds) and the seeds per configuration that detect each declared effect size of its statistic "
-        f"(accuracy: {', '.join(f'{d:g}' for d in DECLARED_EFFECTS)}), both computed from the pooled seed-to-seed "
+        f"({declared_effects}), both computed from the pooled seed-to-seed "
         "std of the claim's configurations, never from the observed effect. They describe what the design could "
         "see; an inconclusive comparison is not evidence of no effect (only an equivalence test can show that).",
         "A configuration with fewer than two seeds has no CI: its numbers are descriptive (1 seed) and its "

@@ -27,6 +27,8 @@ one-sided test of a scale-normalised contrast (:func:`judge_one_sided`); "learns
 training episodes', not the return (a policy that stops moving avoids the control penalty without
 reaching). The budget column reads each run against the budget the thesis's tables state
 (:data:`~benchmarks.definitions.gymnasium.thesis_definition.STATED_BUDGETS`), the code's 1e5 beside it in the report.
+The thesis states no effect sizes; each comparison of a return statistic sizes seeds for a tenth of
+its cells' return scale, the equivalence margins' unit (:func:`declare_effects`).
 """
 
 from __future__ import annotations
@@ -194,7 +196,15 @@ class EpisodeStatistic(Statistic):
 
 
 @dataclass(frozen=True)
-class AreaUnderCurve(EpisodeStatistic):
+class ReturnStatistic(EpisodeStatistic):
+    """A statistic in return units: the claims size seeds for a tenth of the return scale of the
+    claim's cells (:func:`declare_effects`), the unit of the equivalence margin."""
+
+    declared_effects: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class AreaUnderCurve(ReturnStatistic):
     """The mean return of every training episode (the area under the learning curve per episode)."""
 
     def describe(self) -> str:
@@ -205,7 +215,7 @@ class AreaUnderCurve(EpisodeStatistic):
 
 
 @dataclass(frozen=True)
-class AreaUnderCommonCurve(EpisodeStatistic):
+class AreaUnderCommonCurve(ReturnStatistic):
     """The mean return of the training episodes that ended within the table's common steps
     (:meth:`ThesisTables.common_steps`): cells trained for different numbers of steps are compared
     over the steps all of them reached (a whole-run mean would favour the longer runs, whose later
@@ -221,7 +231,7 @@ class AreaUnderCommonCurve(EpisodeStatistic):
 
 
 @dataclass(frozen=True)
-class ConvergedReturn(EpisodeStatistic):
+class ConvergedReturn(ReturnStatistic):
     """The thesis's converged value: the mean of the last K training-episode returns, K of the cell's table."""
 
     def describe(self) -> str:
@@ -276,7 +286,7 @@ class RelativeImprovement(EpisodeStatistic):
 
 
 @dataclass(frozen=True)
-class GreedyReturn(EpisodeStatistic):
+class GreedyReturn(ReturnStatistic):
     """The mean return of the greedy evaluation episodes (no exploration, held-out targets)."""
 
     def describe(self) -> str:
@@ -484,6 +494,23 @@ def action_set(cell: Cell) -> str:
 def scale_of(cells: Sequence[Cell], scales: Scales) -> float:
     """The return scale of a group of cells: the mean size of their action sets' random returns."""
     return float(np.mean([abs(scales[action_set(c)]) for c in cells]))
+
+
+def declare_effects(claim: Claim, scales: Scales | None) -> Claim:
+    """``claim`` with one declared effect on each of its return statistics (:class:`ReturnStatistic`):
+    :data:`RELATIVE_MARGIN` of the return scale of its cells (:func:`scale_of`), the unit the
+    equivalence claims' margins use, so that every judged comparison shows the seeds that detect
+    it. Declared before any run, from the random policy's returns, never from the runs judged;
+    unchanged without stored scales (or one of its action sets missing from them)."""
+    cells = [_cell_of(group) for group in claim.groups]
+    if not scales or not cells or any(action_set(cell) not in scales for cell in cells):
+        return claim
+    effect = round(RELATIVE_MARGIN * scale_of(cells, scales), 2)
+    statistics = tuple(
+        dataclasses.replace(s, declared_effects=(effect,)) if isinstance(s, ReturnStatistic) else s
+        for s in claim.statistics
+    )
+    return dataclasses.replace(claim, statistics=statistics)
 
 
 @dataclass(frozen=True)
@@ -740,6 +767,19 @@ def evaluate_trend(
     return ClaimResult(claim, ARM, verdict, tuple(results), _claim_budget(cells, budgets), note=note)
 
 
+MARGINS_RULE = (
+    "Margins are declared with each claim, never computed from the runs judged: the equivalence claims "
+    f"(C5-converged, C6) take {RELATIVE_MARGIN:g} of the return scale of the pair's cells (below); learns nothing "
+    "compares one configuration's per-seed statistic with the threshold it names"
+)
+"""The thesis claims' margins sentence of the verdict rules (the papers' speaks of accuracy)."""
+DECLARED_EFFECTS_RULE = (
+    f"return statistics: {RELATIVE_MARGIN:g} of the return scale of the claim's cells, the equivalence margins' unit, "
+    "declared from the random policy's returns before any run; none for a share, a log time or the trend claim C11, "
+    "and no power for an equivalence, whose TOST power is not the two-sided test's"
+)
+"""The thesis claims' declared effects as the verdict rules' power sentence names them (:func:`declare_effects`)."""
+
 CLAIM_RULES: dict[str, str] = {
     "sample efficiency": (
         "area under the learning curve decides (higher is more efficient); the share of the budget left when the "
@@ -810,6 +850,7 @@ def evaluate(
     of the runs folder (None: the equivalence and trend claims are "not run")."""
     tables = ThesisTables(runs)
     claims, left_out = thesis_claims()
+    claims = tuple(declare_effects(claim, scales) for claim in claims)
     failures: dict[tuple[str, str, str], str] = {}
     by_cell: dict[str, str] = {}
     for (cell, seed), error in (failed or {}).items():

@@ -395,8 +395,9 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
     if scales:
         shown = ", ".join(f"{k} {v:.1f}" for k, v in scales.items())
         lines += [f"Return scales (the uniformly random policy's return per action set): {shown}.", ""]
-    lines += ["Verdict rules (the same as the papers' claims):", ""]
-    lines += [f"- {rule}" for rule in tables.verdict_rules_text()]
+    lines += ["Verdict rules (the papers' claims', with the thesis's margins and declared effects):", ""]
+    rules = tables.verdict_rules_text(thesis_claims.MARGINS_RULE + ".", thesis_claims.DECLARED_EFFECTS_RULE)
+    lines += [f"- {rule}" for rule in rules]
     lines += [f"- {name}: {rule}." for name, rule in thesis_claims.CLAIM_RULES.items()]
     lines += ["", tables.claims_summary(found).markdown(), tables.claims_details(found).markdown()]
     failures = load_failures(runs_dir)
