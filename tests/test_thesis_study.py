@@ -44,6 +44,9 @@ def test_thesis_reacher_smoke_builds_the_report(tmp_path):
                "What the policy does", "share of the stated budget", "Return scales")  # fmt: skip
     for needle in needles:
         assert needle in report
+    # Each table also stands on its own in tables/NAME.md, which the docs' generated blocks read.
+    for name in ("table-6.1", "table-6.2", "table-6.3", "table-6.4", "quality", "claims_summary"):
+        assert (tmp_path / "p" / "smoke" / "tables" / f"{name}.md").read_text() in report
     # The DQN pixel run gives C2's statistic (C2 and C3 compare every N, which smoke does not run).
     tables = thesis_claims.ThesisTables(runs)
     pixels = thesis_claims.cell_group(thesis_definition.Cell("6.1", "pixels", 5))

@@ -44,6 +44,8 @@ sphere (radius 0.01) touches the target sphere (radius 0.009)."""
 THESIS_TOLERANCE = 1e-4
 
 EPISODE = 128
+TABLES_FOLDER = "tables"
+"""The report folder's subfolder with each table on its own (``tables/NAME.md``)."""
 VALIDATION_FOLDER = "validation"
 """The validation's results folder beside the thesis's (``results/validation``)."""
 FRANKA_NOT_RUN = (
@@ -366,7 +368,9 @@ def figure(table: str, runs: dict[str, list[dict[str, Any]]], path: Path) -> boo
 
 
 def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) -> Path:
-    """Write report.md, summary.json and the figures into ``report_dir``; return the report's path.
+    """Write report.md, summary.json, claims.csv and the figures into ``report_dir``, and each of
+    its tables (``table-6.1`` .. ``table-6.4``, ``quality``, ``claims_summary``, ``validation``) on
+    its own in ``tables/NAME.md``, which the docs' generated blocks read; return the report's path.
 
     ``validation_dir``: the validation's results folder (default: ``validation`` beside the thesis's
     results folder); its summary of the same profile is shown when stored."""
@@ -383,12 +387,15 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
             f"(largest {d['max_error_m'] * 1000:.2f} mm).",
             "",
         ]
+    standalone: dict[str, str] = {}  # tables/NAME.md: each table on its own, for the docs' generated blocks
     for table in TABLES:
-        lines.append(table_markdown(table, summary, runs_dir.name))
+        standalone[f"table-{table}"] = table_markdown(table, summary, runs_dir.name)
+        lines.append(standalone[f"table-{table}"])
         fig_path = report_dir / f"figure-{table}.png"
         if figure(table, runs, fig_path):
             lines.append(f"![Table {table}'s learning curves]({fig_path.name})\n")
-    lines += ["## What the policy does", "", quality_markdown(summary)]
+    standalone["quality"] = quality_markdown(summary)
+    lines += ["## What the policy does", "", standalone["quality"]]
     found = thesis_claims.evaluate(runs, load_failures(runs_dir), load_scales(runs_dir))
     scales = load_scales(runs_dir)
     lines += ["## Claims", "", budget_markdown(runs)]
@@ -399,7 +406,8 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
     rules = tables.verdict_rules_text(thesis_claims.MARGINS_RULE + ".", thesis_claims.DECLARED_EFFECTS_RULE)
     lines += [f"- {rule}" for rule in rules]
     lines += [f"- {name}: {rule}." for name, rule in thesis_claims.CLAIM_RULES.items()]
-    lines += ["", tables.claims_summary(found).markdown(), tables.claims_details(found).markdown()]
+    standalone["claims_summary"] = tables.claims_summary(found).markdown()
+    lines += ["", standalone["claims_summary"], tables.claims_details(found).markdown()]
     failures = load_failures(runs_dir)
     if failures:
         lines += ["## Failed runs", ""]
@@ -418,7 +426,8 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
             f"Not run for profile {runs_dir.name}: python -m benchmarks.ablation validation --profile {runs_dir.name}"
         )
     else:
-        lines += [validation.caption + ".", "", validation.markdown()]
+        standalone["validation"] = validation.markdown()
+        lines += [validation.caption + ".", "", standalone["validation"]]
     lines += ["", "## Not run", ""]
     lines += [f"- {algo} on {obs}: {why}" for (algo, obs), why in NOT_RUNNABLE.items()]
     lines += [f"- {FRANKA_NOT_RUN}"]
@@ -427,6 +436,9 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
     lines += ["", "Protocol of the runs: " + "; ".join(sorted(protocols))]
     path = report_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
+    (report_dir / TABLES_FOLDER).mkdir(exist_ok=True)
+    for name, text in standalone.items():
+        (report_dir / TABLES_FOLDER / f"{name}.md").write_text(text)
     (report_dir / "summary.json").write_text(json.dumps({"cells": summary}, indent=1))
     (report_dir / "claims.csv").write_text(tables.claims_details(found).csv())
     return path
