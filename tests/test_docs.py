@@ -120,3 +120,11 @@ def test_report_docs_rewrites_only_the_blocks(tmp_path, monkeypatch, capsys):
     assert report.main(["--docs"]) == 0
     assert doc.read_text().startswith("keep\n") and docs_blocks.stale_blocks(doc.read_text(), tmp_path) == []
     assert report.main(["--docs"]) == 0 and "rewrote" not in capsys.readouterr().err.split("\n", 1)[-1]
+
+
+def test_a_tables_escaped_pipe_stays_in_its_cell(tmp_path):
+    path = tmp_path / "t.md"
+    path.write_text("| claim | statement |\n|---|---|\n| C5 | \\|A - B\\| < 0.1 |\n")
+    header, rows = docs_blocks.markdown_table(path)
+    assert header == ["claim", "statement"] and rows == [["C5", "\\|A - B\\| < 0.1"]]
+    assert docs_blocks.render_table(header, rows).splitlines()[2] == "| C5 | \\|A - B\\| < 0.1 |"

@@ -10,6 +10,7 @@ the runs."""
 from __future__ import annotations
 
 import gzip
+import json
 from pathlib import Path
 
 import pandas as pd
@@ -83,3 +84,31 @@ def test_the_report_command_rebuilds_the_reference_from_its_data(tmp_path):
     assert "## Why blind moves win: protocol, state and budget" in text and "## Leaderboard" in text
     assert (out / "tables" / "leaderboard_left.csv").read_text() == committed("leaderboard_left")
     assert (out / "data" / "runs.csv.gz").read_bytes() == (REFERENCE / "data" / "runs.csv.gz").read_bytes()
+
+
+THESIS_REFERENCE = REFERENCE.parent / "reference-thesis"
+"""The thesis study at the paper profile, with every run it reads in ``data/``."""
+
+
+def test_the_thesis_reference_rebuilds_from_its_runs():
+    from benchmarks.definitions.gymnasium.thesis_definition import TABLES
+    from benchmarks.reporting.gymnasium import thesis_report, validation_summary
+
+    runs_dir = THESIS_REFERENCE / "data" / "thesis" / "paper"
+    runs = thesis_report.load_runs(runs_dir)
+    assert sum(len(rows) for rows in runs.values()) == 45 and all(len(rows) == 5 for rows in runs.values())
+    summary = thesis_report.cell_summary(runs)
+    shown = THESIS_REFERENCE / "tables"
+    for table in TABLES:
+        assert thesis_report.table_markdown(table, summary, "paper") == (shown / f"table-{table}.md").read_text()
+    assert thesis_report.quality_markdown(summary) == (shown / "quality.md").read_text()
+    claims = thesis_report.claim_results(runs_dir)
+    assert tables.claims_details(claims).csv() == (THESIS_REFERENCE / "claims.csv").read_text()
+    # The validation's summary is a function of its runs, and the report's table of that summary.
+    validation = THESIS_REFERENCE / "data" / "validation"
+    rows = [json.loads(path.read_text()) for path in sorted(validation.glob("*-paper-seed*.json"))]
+    scales = json.loads((validation / "scales.json").read_text())
+    stored = json.loads((validation / "summary-paper.json").read_text())
+    assert json.loads(json.dumps(validation_summary.summarise(rows, scales))) == stored
+    table = thesis_report.validation_table(validation, "paper")
+    assert table is not None and table.markdown() == (shown / "validation.md").read_text()

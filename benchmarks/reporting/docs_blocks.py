@@ -38,6 +38,8 @@ BLOCK = re.compile(
 RESULT_NUMBER = re.compile(r"(?<![\d.])0\.\d{3}(?![\d])")
 """An accuracy-like number as the report prints them: 0.ddd (a sign before it is not part of it)."""
 _ANY_NUMBER = re.compile(r"(?<![\d.])\d+\.\d+")
+_CELL_BORDER = re.compile(r"(?<!\\)\|")
+"""A Markdown table's cell border: a pipe not escaped by a backslash."""
 
 
 # Reading a committed report's tables --------------------------------------------------------------
@@ -46,7 +48,8 @@ def markdown_table(path: Path) -> tuple[list[str], list[list[str]]]:
     if not path.is_file():
         raise AorError(f"{path} is missing: the reference report it belongs to is not committed (or was renamed)")
     rows = [line for line in path.read_text().splitlines() if line.startswith("|")]
-    cells = [[cell.strip() for cell in line.strip().strip("|").split("|")] for line in rows]
+    # A cell's own pipe is escaped (\|, tables.Table.markdown): split on the others only.
+    cells = [[cell.strip() for cell in _CELL_BORDER.split(line.strip()[1:-1])] for line in rows]
     if len(cells) < 2:
         raise AorError(f"{path} holds no Markdown table")
     return cells[0], [row for row in cells[2:]]

@@ -219,6 +219,16 @@ def cell_summary(runs: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, A
                 ]
                 if late:
                     out[name]["training_quality"] = _mean_of(late)
+                reach = [
+                    thesis_claims.reach_improvement(
+                        [e["final_distance"] for e in r["episode_quality"]],
+                        [e["final_distance"] for e in r["greedy"]["quality"]],
+                    )
+                    for r in rows
+                    if r.get("episode_quality") and r.get("greedy")
+                ]
+                if reach:
+                    out[name]["reach_improvement"] = float(np.mean(reach))
                 detected = [r["detection"] for r in rows if r.get("detection")]
                 if detected:
                     steps = sum(d["steps"] for d in detected)
@@ -281,12 +291,14 @@ def quality_markdown(summary: dict[str, dict[str, Any]]) -> str:
     lines = [
         "**What the policy does** (greedy episodes on held-out targets; in brackets the last K training "
         f"episodes, with exploration). Return = distance part + control part; success = final fingertip-target "
-        f"distance < {SUCCESS_TOLERANCE} m (the spheres touch; at the thesis's {THESIS_TOLERANCE:g} m in the last "
-        "column); joint speed = mean |joint velocity| of both arm joints (rad/s, the 'fast spinning').",
+        f"distance < {SUCCESS_TOLERANCE} m (the spheres touch; at the thesis's {THESIS_TOLERANCE:g} m in the column "
+        "success at 1e-4); joint speed = mean |joint velocity| of both arm joints (rad/s, the 'fast spinning'); reach "
+        f"improvement = 1 - greedy final distance / that of the first {thesis_claims.EARLY_LATE_FRACTION:.0%} of "
+        "training episodes (0: it ends no closer than the untrained policy; the claims' 'learns nothing' reads it).",
         "",
-        "| cell | seeds | distance part | control part | final distance (m) | success | success at 1e-4 | "
-        "joint speed | detector fallbacks (training steps) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| cell | seeds | distance part | control part | final distance (m) | reach improvement | success | "
+        "success at 1e-4 | joint speed | detector fallbacks (training steps) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, entry in summary.items():
         greedy, late = entry.get("greedy_quality", {}), entry.get("training_quality", {})
@@ -297,13 +309,14 @@ def quality_markdown(summary: dict[str, dict[str, Any]]) -> str:
             first = format(greedy[key], form) if key in greedy else "-"
             return f"{first} [{format(late[key], form)}]" if key in late else first
 
+        reach = f"{entry['reach_improvement']:.2f}" if "reach_improvement" in entry else "-"
         fallback = "-"
         if "fallback_rate" in entry:
             rates = entry["fallback_rates"]
             fallback = f"{entry['fallback_rate']:.1%} (seeds {min(rates):.1%}-{max(rates):.1%})"
         lines.append(
             f"| {name} | {entry['seeds']} | {both('distance_return', '.1f')} | {both('control_return', '.1f')} | "
-            f"{both('final_distance', '.3f')} | {both('success', '.0%')} | {both('success_thesis', '.0%')} | "
+            f"{both('final_distance', '.3f')} | {reach} | {both('success', '.0%')} | {both('success_thesis', '.0%')} | "
             f"{both('joint_speed', '.2f')} | {fallback} |"
         )
     return "\n".join(lines) + "\n"
