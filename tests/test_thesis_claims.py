@@ -331,3 +331,18 @@ def test_a_tables_not_run_cells_point_at_one_lettered_note_per_reason():
     assert len(notes) == 1 and notes[0].count("(a)") == notes[0].count("(b)") == notes[0].count("(c)") == 1
     assert PAPER_NOT_RUN["pixels"] in notes[0] and "(d)" not in notes[0]
     assert thesis_report.table_markdown("6.1", {}, "quick").count("not in this profile") == 1
+
+
+def test_a_variants_runs_folder_reports_under_its_profile(tmp_path):
+    runs = tmp_path / "thesis" / "paper-range-3"
+    runs.mkdir(parents=True)
+    for rows in _runs(seeds=(1, 2)).values():
+        for row in rows:
+            if row["cell"].startswith("dqn-feature"):
+                (runs / f"{row['cell']}-seed{row['seed']}.json").write_text(json.dumps(row))
+    (runs / "scales.json").write_text(json.dumps(SCALES))
+    report = thesis_report.build(runs, tmp_path / "out").read_text()
+    assert report.splitlines()[0].endswith("(protocol variant range-3)")
+    # The paper profile's reasons for the cells not run, and its validation, not a profile "paper-range-3".
+    assert "not in this run" in report and "not in this profile" not in report
+    assert "Not run for profile paper: python -m benchmarks.ablation validation --profile paper" in report

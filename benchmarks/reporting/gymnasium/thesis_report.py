@@ -390,7 +390,10 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
     report_dir.mkdir(parents=True, exist_ok=True)
     runs = load_runs(runs_dir)
     summary = cell_summary(runs)
-    lines = ["# The thesis study: DQN, DDPG and PPO on Reacher", ""]
+    profile = runs_dir.name.split("-", 1)[0]  # a variant's runs folder is PROFILE-VARIANT (thesis_runner.runs_folder)
+    variant = runs_dir.name.split("-", 1)[1] if "-" in runs_dir.name else None
+    title = "# The thesis study: DQN, DDPG and PPO on Reacher" + (f" (protocol variant {variant})" if variant else "")
+    lines = [title, ""]
     detection = runs_dir / "detection.json"
     if detection.exists():
         d = json.loads(detection.read_text())
@@ -402,7 +405,7 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
         ]
     standalone: dict[str, str] = {}  # tables/NAME.md: each table on its own, for the docs' generated blocks
     for table in TABLES:
-        standalone[f"table-{table}"] = table_markdown(table, summary, runs_dir.name)
+        standalone[f"table-{table}"] = table_markdown(table, summary, profile)
         lines.append(standalone[f"table-{table}"])
         fig_path = report_dir / f"figure-{table}.png"
         if figure(table, runs, fig_path):
@@ -432,12 +435,10 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
             f"| {name} | {entry['seeds']} | {entry['steps']} | {entry['wall_s']:.1f} | {entry['steps_per_s']:.0f} |"
         )
     validation_dir = runs_dir.parent.parent / VALIDATION_FOLDER if validation_dir is None else validation_dir
-    validation = validation_table(validation_dir, runs_dir.name)
+    validation = validation_table(validation_dir, profile)
     lines += ["", "## Validation against Stable-Baselines3", ""]
     if validation is None:
-        lines.append(
-            f"Not run for profile {runs_dir.name}: python -m benchmarks.ablation validation --profile {runs_dir.name}"
-        )
+        lines.append(f"Not run for profile {profile}: python -m benchmarks.ablation validation --profile {profile}")
     else:
         standalone["validation"] = validation.markdown()
         lines += [validation.caption + ".", "", standalone["validation"]]
