@@ -770,7 +770,7 @@ def evaluate_trend(
 MARGINS_RULE = (
     "Margins are declared with each claim, never computed from the runs judged: the equivalence claims "
     f"(C5-converged, C6) take {RELATIVE_MARGIN:g} of the return scale of the pair's cells (below); learns nothing "
-    "compares one configuration's per-seed statistic with the threshold it names"
+    "compares one configuration's per-seed statistic with the threshold it names."
 )
 """The thesis claims' margins sentence of the verdict rules (the papers' speaks of accuracy)."""
 DECLARED_EFFECTS_RULE = (
