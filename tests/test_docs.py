@@ -128,3 +128,10 @@ def test_a_tables_escaped_pipe_stays_in_its_cell(tmp_path):
     header, rows = docs_blocks.markdown_table(path)
     assert header == ["claim", "statement"] and rows == [["C5", "\\|A - B\\| < 0.1"]]
     assert docs_blocks.render_table(header, rows).splitlines()[2] == "| C5 | \\|A - B\\| < 0.1 |"
+
+
+def test_a_block_of_a_folder_inside_a_reference_names_its_whole_path():
+    assert docs_blocks._where(ROOT / "paper_tables" / "reference-thesis" / "range-3") == (
+        "paper_tables/reference-thesis/range-3/"
+    )
+    assert docs_blocks._where(ROOT / "paper_tables" / "reference-synth") == "paper_tables/reference-synth/"

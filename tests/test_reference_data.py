@@ -94,16 +94,20 @@ def test_the_thesis_reference_rebuilds_from_its_runs():
     from benchmarks.definitions.gymnasium.thesis_definition import TABLES
     from benchmarks.reporting.gymnasium import thesis_report, validation_summary
 
-    runs_dir = THESIS_REFERENCE / "data" / "thesis" / "paper"
-    runs = thesis_report.load_runs(runs_dir)
-    assert sum(len(rows) for rows in runs.values()) == 45 and all(len(rows) == 5 for rows in runs.values())
-    summary = thesis_report.cell_summary(runs)
+    # The default protocol's report at the top, the thesis code's -3..3 actions' in range-3/.
+    for folder, report in (("paper", THESIS_REFERENCE), ("paper-range-3", THESIS_REFERENCE / "range-3")):
+        runs_dir = THESIS_REFERENCE / "data" / "thesis" / folder
+        runs = thesis_report.load_runs(runs_dir)
+        assert all(len(rows) == 5 for rows in runs.values())
+        summary = thesis_report.cell_summary(runs)
+        for table in TABLES:
+            rebuilt = thesis_report.table_markdown(table, summary, "paper")
+            assert rebuilt == (report / "tables" / f"table-{table}.md").read_text()
+        assert thesis_report.quality_markdown(summary) == (report / "tables" / "quality.md").read_text()
+        claims = thesis_report.claim_results(runs_dir)
+        assert tables.claims_details(claims).csv() == (report / "claims.csv").read_text()
+    assert len(thesis_report.load_runs(THESIS_REFERENCE / "data" / "thesis" / "paper")) == 9  # 45 runs
     shown = THESIS_REFERENCE / "tables"
-    for table in TABLES:
-        assert thesis_report.table_markdown(table, summary, "paper") == (shown / f"table-{table}.md").read_text()
-    assert thesis_report.quality_markdown(summary) == (shown / "quality.md").read_text()
-    claims = thesis_report.claim_results(runs_dir)
-    assert tables.claims_details(claims).csv() == (THESIS_REFERENCE / "claims.csv").read_text()
     # The validation's summary is a function of its runs, and the report's table of that summary.
     validation = THESIS_REFERENCE / "data" / "validation"
     rows = [json.loads(path.read_text()) for path in sorted(validation.glob("*-paper-seed*.json"))]

@@ -92,8 +92,13 @@ def _budget(reference: Path) -> str:
 
 # The blocks ---------------------------------------------------------------------------------------
 def _where(reference: Path) -> str:
-    """The reference's folder as the repository names it (``paper_tables/NAME/``)."""
-    return f"paper_tables/{reference.name}/"
+    """The reference's folder as the repository names it (``paper_tables/NAME/``, or a folder inside
+    one, ``paper_tables/NAME/SUB/``)."""
+    parts = reference.parts
+    if "paper_tables" not in parts:
+        return f"paper_tables/{reference.name}/"
+    start = len(parts) - 1 - parts[::-1].index("paper_tables")
+    return "/".join(parts[start:]) + "/"
 
 
 def answer(reference: Path, options: dict[str, str]) -> str:
