@@ -319,10 +319,15 @@ class ReachImprovement(EpisodeStatistic):
         return super().per_seed(tables, group, arm, horizon)
 
     def value(self, tables, group, row, returns) -> float:
-        return reach_improvement(
-            [e["final_distance"] for e in row["episode_quality"]],
-            [e["final_distance"] for e in row["greedy"]["quality"]],
-        )
+        return run_reach_improvement(row)
+
+
+def run_reach_improvement(row: dict[str, Any]) -> float:
+    """:func:`reach_improvement` of one stored run (its training and greedy episodes' final distances)."""
+    return reach_improvement(
+        [e["final_distance"] for e in row["episode_quality"]],
+        [e["final_distance"] for e in row["greedy"]["quality"]],
+    )
 
 
 def reach_improvement(training_final: Sequence[float], greedy_final: Sequence[float]) -> float:

@@ -220,12 +220,7 @@ def cell_summary(runs: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, A
                 if late:
                     out[name]["training_quality"] = _mean_of(late)
                 reach = [
-                    thesis_claims.reach_improvement(
-                        [e["final_distance"] for e in r["episode_quality"]],
-                        [e["final_distance"] for e in r["greedy"]["quality"]],
-                    )
-                    for r in rows
-                    if r.get("episode_quality") and r.get("greedy")
+                    thesis_claims.run_reach_improvement(r) for r in rows if r.get("episode_quality") and r.get("greedy")
                 ]
                 if reach:
                     out[name]["reach_improvement"] = float(np.mean(reach))
@@ -412,8 +407,8 @@ def build(runs_dir: Path, report_dir: Path, validation_dir: Path | None = None) 
             lines.append(f"![Table {table}'s learning curves]({fig_path.name})\n")
     standalone["quality"] = quality_markdown(summary)
     lines += ["## What the policy does", "", standalone["quality"]]
-    found = thesis_claims.evaluate(runs, load_failures(runs_dir), load_scales(runs_dir))
     scales = load_scales(runs_dir)
+    found = thesis_claims.evaluate(runs, load_failures(runs_dir), scales)
     lines += ["## Claims", "", budget_markdown(runs)]
     if scales:
         shown = ", ".join(f"{k} {v:.1f}" for k, v in scales.items())
