@@ -107,10 +107,15 @@ def test_the_thesis_reference_rebuilds_from_its_runs():
         claims = thesis_report.claim_results(runs_dir)
         assert tables.claims_details(claims).csv() == (report / "claims.csv").read_text()
     assert len(thesis_report.load_runs(THESIS_REFERENCE / "data" / "thesis" / "paper")) == 9  # 45 runs
+    assert len(thesis_report.load_runs(THESIS_REFERENCE / "data" / "thesis" / "paper-range-3")) == 6  # DQN, PPO N x 3
     shown = THESIS_REFERENCE / "tables"
     # The validation's summary is a function of its runs, and the report's table of that summary.
     validation = THESIS_REFERENCE / "data" / "validation"
     rows = [json.loads(path.read_text()) for path in sorted(validation.glob("*-paper-seed*.json"))]
+    assert len(rows) == 120  # 6 cases x 2 sides x seeds 0-9
+    assert {(r["case"], r["side"], r["seed"]) for r in rows} == {
+        (case, side, seed) for case in {r["case"] for r in rows} for side in ("ours", "sb3") for seed in range(10)
+    }
     scales = json.loads((validation / "scales.json").read_text())
     stored = json.loads((validation / "summary-paper.json").read_text())
     assert json.loads(json.dumps(validation_summary.summarise(rows, scales))) == stored
